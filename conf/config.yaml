@@ -7,6 +7,7 @@ defaults:
   - detector: lane
   - _self_
   - experiment: null
+  - hparams_search: null   # an Optuna search space (copacc.cli.search); conf/hparams_search/
 
 experiment_name: default   # MLflow experiment the training run goes to
 

@@ -102,8 +102,20 @@ def _report(metrics: dict[str, float], run_id: str, ui: str, timings: dict[str, 
     con.print(f"MLflow run {run_id}; open the UI with:\n  {ui}")
 
 
-def run(cfg: DictConfig, run_dir: Path) -> float:
+def run(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None, run_name: str | None = None,
+        extra_tags: dict[str, str] | None = None) -> float:
     """Build data, fit and evaluate, log everything; return ``test/override/mse``."""
+    metrics = fit_and_log(cfg, run_dir, parent_run_id, run_name, extra_tags)
+    return float(metrics.get("test/override/mse", np.nan))
+
+
+def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None, run_name: str | None = None,
+                extra_tags: dict[str, str] | None = None) -> dict[str, float]:
+    """Build data, fit and evaluate under the protocol, log everything to MLflow; return the metrics.
+
+    ``parent_run_id`` makes the run a child (sweeps, searches); ``run_name`` and ``extra_tags``
+    override the default name and add tags.
+    """
     from copacc import tracking
     from copacc.cli.eventset import get_eventset
     from copacc.evaluate.protocol import run_protocol
@@ -118,7 +130,9 @@ def run(cfg: DictConfig, run_dir: Path) -> float:
     tracking.setup(cfg.experiment_name)
     tags = tracking.standard_tags(es.fingerprint, family)
     tags.update({"cluster_scope": pcfg.cluster_scope, "protocol": "paper", "eventset": str(es_dir)})
-    with tracking.start_run(cfg.experiment_name, run_name=f"{family}-seed{cfg.seed}", tags=tags) as active:
+    tags.update(extra_tags or {})
+    with tracking.start_run(cfg.experiment_name, run_name=run_name or f"{family}-seed{cfg.seed}", tags=tags,
+                            parent_run_id=parent_run_id) as active:
         run_id = active.info.run_id
         tracking.log_params(OmegaConf.to_container(cfg, resolve=True))
         hydra_dir = run_dir / ".hydra"
@@ -146,7 +160,7 @@ def run(cfg: DictConfig, run_dir: Path) -> float:
         timings["logging"] = time.perf_counter() - t
         tracking.log_metrics({f"time/{k}_s": v for k, v in timings.items()})
     _report(res.metrics, run_id, tracking.ui_command(), timings)
-    return float(res.metrics.get("test/override/mse", np.nan))
+    return dict(res.metrics)
 
 
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="config")
