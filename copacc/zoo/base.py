@@ -31,9 +31,9 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
-from sklearn.utils.validation import check_is_fitted
+from sklearn.utils.validation import check_array, check_is_fitted
 
-__all__ = ["BaseProfilePredictor", "check_inputs", "input_kind"]
+__all__ = ["BaseProfilePredictor", "check_inputs", "input_kind", "needs_windows", "pack_inputs", "PackedInputs"]
 
 
 def input_kind(estimator: Any) -> str:
@@ -41,23 +41,24 @@ def input_kind(estimator: Any) -> str:
     return getattr(estimator, "_copacc_input", "features")
 
 
-def check_inputs(X: Any, A: Any = None, n_features: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Validate contexts (N, F) and profiles (N, L): 2-D, finite, aligned; clear errors otherwise."""
-    X = np.asarray(X, dtype=float)
-    if X.ndim != 2:
-        raise ValueError(f"contexts must be a 2-D array (N, F), got shape {X.shape}")
-    if len(X) == 0:
-        raise ValueError("contexts: 0 samples (N = 0); at least one event is required")
-    if X.shape[1] == 0:
-        raise ValueError("contexts: 0 features (F = 0); at least one feature is required")
+def check_inputs(X: Any, A: Any = None, n_features: int | None = None,
+                 estimator: Any = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """Validate contexts (N, F) and profiles (N, L): 2-D, finite, aligned; clear errors otherwise.
+
+    Dense numeric arrays only (scikit-learn's ``check_array`` messages for sparse, complex, 1-D or
+    empty input); NaN/inf rows are listed by number.
+    """
+    X = check_array(X, dtype=np.float64, ensure_all_finite=False, input_name="X (contexts)")
     bad = ~np.isfinite(X).all(axis=1)
     if bad.any():
         raise ValueError(f"contexts have NaN/inf in rows {np.flatnonzero(bad)[:10].tolist()} "
                          f"({bad.sum()} rows); the EventSet build skips such events — check the input")
     if n_features is not None and X.shape[1] != n_features:
-        raise ValueError(f"contexts have {X.shape[1]} features, but the model was fitted with {n_features}")
+        name = type(estimator).__name__ if estimator is not None else "the model"
+        raise ValueError(f"X has {X.shape[1]} features, but {name} is expecting {n_features} features as input "
+                         f"(the context vector it was fitted with)")
     if A is not None:
-        A = np.asarray(A, dtype=float)
+        A = check_array(A, dtype=np.float64, ensure_2d=False, ensure_all_finite=False, input_name="y (profiles)")
         if A.ndim == 1:
             A = A[:, None]
         if A.ndim != 2 or len(A) != len(X):
@@ -70,10 +71,13 @@ def check_inputs(X: Any, A: Any = None, n_features: int | None = None) -> tuple[
 class BaseProfilePredictor(RegressorMixin, BaseEstimator):
     """Base class of every ProfilePredictor (see module docstring)."""
 
-    def fit(self, X: Any, A: Any, **kw: Any) -> "BaseProfilePredictor":
-        """Fit on contexts ``X`` (N, F) and profiles ``A`` (N, L); keywords go to ``_fit``."""
-        self._target_1d = np.ndim(A) == 1
-        X, A = check_inputs(X, A)
+    def fit(self, X: Any, y: Any, **kw: Any) -> "BaseProfilePredictor":
+        """Fit on contexts ``X`` (N, F) and profiles ``y`` (N, L) (called A in the docs); keywords go to ``_fit``."""
+        if y is None:
+            raise ValueError(f"{type(self).__name__} requires y to be passed, but the target y is None "
+                             f"(the profiles A, (N, L))")
+        X, A = check_inputs(X, y)
+        self._target_1d = np.asarray(y).ndim == 1
         self.n_features_in_ = X.shape[1]
         self.L_ = A.shape[1]
         self._fit(X, A, **kw)
@@ -82,7 +86,7 @@ class BaseProfilePredictor(RegressorMixin, BaseEstimator):
     def predict(self, X: Any, **kw: Any) -> np.ndarray:
         """Predicted profiles (M, L) (1-D if fitted on a 1-D target)."""
         check_is_fitted(self, "L_")
-        X, _ = check_inputs(X, n_features=self.n_features_in_)
+        X, _ = check_inputs(X, n_features=self.n_features_in_, estimator=self)
         out = np.asarray(self._predict(X, **kw), dtype=float)   # (M, L)
         return out[:, 0] if getattr(self, "_target_1d", False) else out
 
@@ -97,3 +101,40 @@ class BaseProfilePredictor(RegressorMixin, BaseEstimator):
         tags.target_tags.multi_output = True
         tags.target_tags.single_output = True
         return tags
+
+
+def needs_windows(model: Any) -> bool:
+    """Whether ``model`` (or its classifier) reads the context windows (N, C, T)."""
+    return input_kind(model) == "windows" or bool(getattr(model, "uses_windows", False))
+
+
+def pack_inputs(X: np.ndarray, windows: np.ndarray) -> np.ndarray:
+    """One 2-D array ``[contexts (N, F) | windows flattened (N, C*T)]`` (for MLflow's pyfunc input)."""
+    return np.hstack([np.asarray(X, float), np.asarray(windows, float).reshape(len(X), -1)])
+
+
+class PackedInputs:
+    """A fitted window-reading model behind a single 2-D input, for MLflow's pyfunc ``predict``.
+
+    ``predict(P)`` with ``P = pack_inputs(X, windows)`` calls ``model.predict(X, windows=W)``.
+
+    Examples
+    --------
+    >>> class Echo:
+    ...     def predict(self, X, windows): return windows.sum(axis=(1, 2)) + X[:, 0]
+    >>> P = pack_inputs(np.ones((2, 3)), np.ones((2, 2, 4)))
+    >>> PackedInputs(Echo(), 3, (2, 4)).predict(P).tolist()
+    [9.0, 9.0]
+    """
+
+    def __init__(self, model: Any, n_features: int, window_shape: tuple[int, int]) -> None:
+        self.model = model
+        self.n_features = n_features
+        self.window_shape = tuple(window_shape)
+
+    def predict(self, P: Any) -> np.ndarray:
+        P = np.asarray(P, float)
+        c, t = self.window_shape
+        if P.ndim != 2 or P.shape[1] != self.n_features + c * t:
+            raise ValueError(f"packed input must be (N, {self.n_features} + {c}*{t}), got shape {P.shape}")
+        return self.model.predict(P[:, :self.n_features], windows=P[:, self.n_features:].reshape(len(P), c, t))
