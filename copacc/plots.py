@@ -181,16 +181,17 @@ def plot_confusion(cm: np.ndarray, path: Path, title: str = "confusion matrix") 
     return _save(fig, path)
 
 
-def plot_reconstruction(true: np.ndarray, centroid: np.ndarray, hybrid: np.ndarray, durations_s: np.ndarray,
+def plot_reconstruction(true: np.ndarray, curves: dict[str, np.ndarray], durations_s: np.ndarray,
                         titles: list[str], path: Path) -> Path:
-    """Overlays for a few events: true profile, centroid only, centroid + decoder (physical time)."""
+    """Overlays for a few events: the true profile and each predicted curve (label -> (n, L)), in physical time."""
     n = len(true)
+    styles = {"centroid": {"color": "tab:gray", "ls": "--"}, "oracle": {"color": "tab:green", "ls": ":"}}
     fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.2), squeeze=False)
     for i, ax in enumerate(axes[0]):
         tt = np.linspace(0, durations_s[i], true.shape[1])
         ax.plot(tt, true[i], color="k", lw=1.2, label="true")
-        ax.plot(tt, centroid[i], color="tab:gray", ls="--", label="centroid")
-        ax.plot(tt, hybrid[i], color="tab:red", label="centroid + decoder")
+        for name, c in curves.items():
+            ax.plot(tt, c[i], label=name, **styles.get(name, {"color": "tab:red"}))
         ax.set_title(titles[i], fontsize=9)
         ax.set_xlabel("time from t0 (s)")
         ax.grid(alpha=0.3)

@@ -7,15 +7,16 @@
 3. The model is fitted on the training part only — K selection, clustering, scaling, augmentation
    and every fit happen inside it. With ``cluster_scope="all"`` (what the paper most likely did, and
    labelled as such in every metric's run) K and the clusters come from all events before the split.
-4. **Classifier**: the test events' true cluster is the nearest training centroid (``"fold"``) or the
+4. **Classifier** (models with one: the hybrid): the test events' true cluster is the nearest training centroid (``"fold"``) or the
    all-events label (``"all"``); accuracy, macro precision / recall / F1 and the confusion matrix on
    the test part (``test/all/...``) and by 5-fold stratified cross-validation *inside the training
    part* (``cv/train/...``; each fold re-clusters its own training profiles with the K chosen on the
    training part, and labels its held-out fold by nearest centroid).
 5. **Reconstruction** on the test events (``test/all/...``) and on their override subset
    (``test/override/...``): MSE, MAE, DTW, Pearson r, and the errors of peak acceleration, velocity
-   gained and maximum jerk, for the full prediction and — prefixed ``centroid_`` — for the
-   centroid-only baseline.
+   gained and maximum jerk — the same keys for every model, hybrid or end-to-end. For the hybrid
+   also, prefixed ``centroid_``, the centroid-only baseline and, prefixed ``oracle_``, the
+   prediction with the *true* test clusters (the classifier's ceiling).
 6. **SHAP** (TreeExplainer, tree classifiers only): global importance = mean |SHAP value| over the
    test events and the classes, per feature.
 
@@ -41,6 +42,8 @@ from sklearn.model_selection import StratifiedKFold, StratifiedShuffleSplit
 
 from copacc.data.eventset import EventSet
 from copacc.evaluate.metrics import PROFILE_METRICS, profile_metrics
+from copacc.zoo.base import needs_windows
+from copacc.zoo.pipeline import selector_for
 
 __all__ = ["ProtocolConfig", "ProtocolResult", "run_protocol"]
 
@@ -56,8 +59,11 @@ class ProtocolConfig:
     n_folds: int = 5
     cluster_scope: str = "fold"          #: "fold" (leakage-free) or "all" (cluster all events first)
     n_overlays: int = 4
+    test_labels: str = "classifier"      #: hybrid: "classifier" (ŷ) or "oracle" (true test clusters)
 
     def __post_init__(self) -> None:
+        if self.test_labels not in ("classifier", "oracle"):
+            raise ValueError(f"protocol.test_labels = {self.test_labels!r} is invalid: expected 'classifier' or 'oracle'")
         if self.cluster_scope not in ("fold", "all"):
             raise ValueError(f"protocol.cluster_scope = {self.cluster_scope!r} is invalid: expected 'fold' or 'all'")
         if not 0 < self.test_size < 1:
@@ -98,12 +104,24 @@ def _check_counts(y: np.ndarray, n: int, what: str) -> None:
                          f"stratified splitting needs at least {n} per class (counts {counts.to_dict()})")
 
 
+def _reconstruction(metrics: dict[str, float], prefix: str, per: dict[str, np.ndarray],
+                    subsets: dict[str, np.ndarray]) -> None:
+    for subset, msk in subsets.items():
+        if not msk.any():
+            continue
+        for name in PROFILE_METRICS:
+            metrics[f"test/{subset}/{prefix}{name}"] = float(np.nanmean(per[name][msk]))
+
+
 def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
                  truth_intent: np.ndarray | None = None) -> ProtocolResult:
-    """Run the protocol on ``es`` with an unfitted ``model`` (a :class:`HybridProfilePredictor`).
+    """Run the protocol on ``es`` with an unfitted ``model`` (any ProfilePredictor).
 
-    ``truth_intent`` (twin only: the driver's intent of each event of ``es``) adds the adjusted Rand
-    index of the clusters against it.
+    Every model gets the same reconstruction metrics (``test/{all,override}/<metric>``). A model
+    with a classifier (the hybrid: ``predict_labels``, ``k_selection``, ``clusterer``) also gets the
+    classification metrics, the 5-fold CV, the centroid-only (``centroid_``) and oracle-label
+    (``oracle_``) reconstructions and SHAP. ``truth_intent`` (twin only: the driver's intent of each
+    event of ``es``) adds the adjusted Rand index of the clusters against it.
     """
     import time
     tm: dict[str, float] = {}
@@ -113,90 +131,113 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
     data = es.subset(sel)
     intents = None if truth_intent is None else np.asarray(truth_intent)[sel]
     X, A, mode = data.contexts, data.profiles, data.mode
+    W = data.windows if needs_windows(model) else None
+    hybrid = hasattr(model, "predict_labels") and hasattr(model, "k_selection")
     n_test = int(np.ceil(cfg.test_size * len(X)))
     if len(X) < 2 * cfg.n_folds or n_test < 2:
         raise ValueError(f"{len(X)} training events are too few for {cfg.n_folds} folds and a "
                          f"{cfg.test_size:.0%} test part")
     all_clusters = None
-    if cfg.cluster_scope == "all":
-        ks = clone(model.k_selection)
+    silhouette: dict[int, float] = {}
+    if cfg.cluster_scope == "all" and hybrid:
+        ks = selector_for(model.k_selection, model.clusterer)
         k = int(ks.select(A))
         c = clone(model.clusterer).set_params(n_clusters=k).fit(A)
         all_clusters = (c.labels_, c.centroids_)
         strat = c.labels_
         silhouette = dict(getattr(ks, "scores_", {}))
     else:
+        if cfg.cluster_scope == "all":
+            _log.warning("protocol.cluster_scope = all has no effect on %s (no clusters): split by mode",
+                         type(model).__name__)
         strat = mode
     _check_counts(strat, 2, "80/20 split")
     tr, te = next(StratifiedShuffleSplit(1, test_size=cfg.test_size, random_state=seed).split(X, strat))
+    win = (lambda idx: {}) if W is None else (lambda idx: {"windows": W[idx]})
     fitted = clone(model)
     t = time.perf_counter()
-    if all_clusters is None:
-        fitted.fit(X[tr], A[tr])
+    if not hybrid:
+        fitted.fit(X[tr], A[tr], **win(tr))
+    elif all_clusters is None:
+        fitted.fit(X[tr], A[tr], **win(tr))
         silhouette = dict(getattr(fitted.k_selection_, "scores_", {}))
-        y_tr = fitted.labels_
-        y_te = fitted.clusterer_.predict(A[te])
     else:
-        fitted.fit(X[tr], A[tr], clusters=(all_clusters[0][tr], all_clusters[1]))
-        y_tr, y_te = all_clusters[0][tr], all_clusters[0][te]
+        fitted.fit(X[tr], A[tr], clusters=(all_clusters[0][tr], all_clusters[1]), **win(tr))
     tm["fit_s"] = time.perf_counter() - t
     tm.update({f"fit_{k_}": v for k_, v in getattr(fitted, "timings_", {}).items()})
-    k = fitted.k_
-    metrics: dict[str, float] = {"train/all/k": float(k), "train/all/n_events": float(len(tr)),
-                                 "test/all/n_events": float(len(te)),
-                                 "test/override/n_events": float((mode[te] == "override").sum()),
-                                 **{f"train/all/silhouette_k{kk}": v for kk, v in silhouette.items()}}
-    # --- classifier on the test part
-    y_hat = fitted.predict_labels(X[te])
-    m, cm_test = _classification("test/all", y_te, y_hat, k)
-    metrics.update(m)
-    # --- 5-fold CV inside the training part (re-clustering each fold with the chosen K)
-    _check_counts(y_tr, cfg.n_folds, f"{cfg.n_folds}-fold cross-validation of the classifier")
-    t = time.perf_counter()
-    skf = StratifiedKFold(cfg.n_folds, shuffle=True, random_state=seed)
-    y_cv, yh_cv = np.empty(len(tr), int), np.empty(len(tr), int)
-    for f_tr, f_te in skf.split(X[tr], y_tr):
-        if all_clusters is None:
-            cl = clone(model.clusterer).set_params(n_clusters=k).fit(A[tr][f_tr])
-            lab_tr, lab_te = cl.labels_, cl.predict(A[tr][f_te])
-        else:
-            lab_tr, lab_te = y_tr[f_tr], y_tr[f_te]
-        if len(np.unique(lab_tr)) < k:
-            _log.warning("CV fold: only %d of %d clusters among its training events", len(np.unique(lab_tr)), k)
-        clf = clone(model.classifier).fit(X[tr][f_tr], lab_tr)
-        y_cv[f_te], yh_cv[f_te] = lab_te, clf.predict(X[tr][f_te])
-    m, cm_cv = _classification("cv/train", y_cv, yh_cv, k)
-    metrics.update(m)
-    tm["cv_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    # --- reconstruction
-    A_hat = fitted.predict(X[te])
-    A_cent = fitted.centroids_[y_hat]
+    metrics: dict[str, float] = {"train/all/n_events": float(len(tr)), "test/all/n_events": float(len(te)),
+                                 "test/override/n_events": float((mode[te] == "override").sum())}
+    subsets = {"all": np.ones(len(te), bool), "override": mode[te] == "override"}
     dur = data.durations_s[te]
-    per_full = profile_metrics(A[te], A_hat, dur)
-    per_cent = profile_metrics(A[te], A_cent, dur)
-    for subset, msk in (("all", np.ones(len(te), bool)), ("override", mode[te] == "override")):
-        if not msk.any():
-            continue
-        for name in PROFILE_METRICS:
-            metrics[f"test/{subset}/{name}"] = float(np.nanmean(per_full[name][msk]))
-            metrics[f"test/{subset}/centroid_{name}"] = float(np.nanmean(per_cent[name][msk]))
-    # --- clusters vs the twin's intents
-    if intents is not None:
-        metrics["train/all/ari_intent"] = float(adjusted_rand_score(intents[tr], y_tr))
-        metrics["test/all/ari_intent"] = float(adjusted_rand_score(intents[te], y_te))
-    tm["predict_metrics_s"] = time.perf_counter() - t
     t = time.perf_counter()
-    shap_imp = _shap_importance(fitted.classifier_, X[te], data.feature_names)
-    tm["shap_s"] = time.perf_counter() - t
-    pred = pd.DataFrame({"trip": data.trip[te], "event": data.event[te], "mode": mode[te],
-                         "cluster_true": y_te, "cluster_pred": y_hat, "duration_s": dur,
-                         **{f"{k_}": v for k_, v in per_full.items()},
-                         **{f"centroid_{k_}": v for k_, v in per_cent.items()}})
-    return ProtocolResult(metrics=metrics, model=fitted, predictions=pred, confusion_cv=cm_cv,
+    if hybrid and cfg.test_labels == "oracle":
+        y_te_true = fitted.clusterer_.predict(A[te]) if all_clusters is None else all_clusters[0][te]
+        A_hat = fitted.predict_with_labels(X[te], y_te_true)
+    else:
+        A_hat = fitted.predict(X[te], **win(te))
+    per_full = profile_metrics(A[te], A_hat, dur)
+    _reconstruction(metrics, "", per_full, subsets)
+    tm["predict_metrics_s"] = time.perf_counter() - t
+    pred = {"trip": data.trip[te], "event": data.event[te], "mode": mode[te], "duration_s": dur,
+            **{f"{k_}": v for k_, v in per_full.items()}}
+    profiles = {"true": A[te], "prediction": A_hat}
+    cm_cv = cm_test = np.zeros((0, 0), int)
+    shap_imp = None
+    y_tr = np.zeros(0, int)
+    if hybrid:
+        t = time.perf_counter()
+        if all_clusters is None:
+            y_tr = fitted.labels_
+            y_te = fitted.clusterer_.predict(A[te])
+        else:
+            y_tr, y_te = all_clusters[0][tr], all_clusters[0][te]
+        k = fitted.k_
+        metrics.update({"train/all/k": float(k), **{f"train/all/silhouette_k{kk}": v for kk, v in silhouette.items()}})
+        # --- classifier on the test part
+        y_hat = fitted.predict_labels(X[te], **win(te))
+        m, cm_test = _classification("test/all", y_te, y_hat, k)
+        metrics.update(m)
+        # --- centroid-only and oracle-label reconstructions
+        A_cent = fitted.centroids_[y_hat]
+        A_orc = fitted.predict_with_labels(X[te], y_te)
+        per_cent = profile_metrics(A[te], A_cent, dur)
+        per_orc = profile_metrics(A[te], A_orc, dur)
+        _reconstruction(metrics, "centroid_", per_cent, subsets)
+        _reconstruction(metrics, "oracle_", per_orc, subsets)
+        profiles.update({"centroid": A_cent, "oracle": A_orc})
+        pred.update({"cluster_true": y_te, "cluster_pred": y_hat, **{f"centroid_{k_}": v for k_, v in per_cent.items()},
+                     **{f"oracle_{k_}": v for k_, v in per_orc.items()}})
+        if intents is not None:
+            metrics["train/all/ari_intent"] = float(adjusted_rand_score(intents[tr], y_tr))
+            metrics["test/all/ari_intent"] = float(adjusted_rand_score(intents[te], y_te))
+        tm["predict_metrics_s"] += time.perf_counter() - t
+        # --- 5-fold CV inside the training part (re-clustering each fold with the chosen K)
+        _check_counts(y_tr, cfg.n_folds, f"{cfg.n_folds}-fold cross-validation of the classifier")
+        t = time.perf_counter()
+        Xc_tr = X[tr] if W is None else W[tr]
+        skf = StratifiedKFold(cfg.n_folds, shuffle=True, random_state=seed)
+        y_cv, yh_cv = np.empty(len(tr), int), np.empty(len(tr), int)
+        for f_tr, f_te in skf.split(X[tr], y_tr):
+            if all_clusters is None:
+                cl = clone(model.clusterer).set_params(n_clusters=k).fit(A[tr][f_tr])
+                lab_tr, lab_te = cl.labels_, cl.predict(A[tr][f_te])
+            else:
+                lab_tr, lab_te = y_tr[f_tr], y_tr[f_te]
+            if len(np.unique(lab_tr)) < k:
+                _log.warning("CV fold: only %d of %d clusters among its training events", len(np.unique(lab_tr)), k)
+            clf = clone(model.classifier).fit(Xc_tr[f_tr], lab_tr)
+            y_cv[f_te], yh_cv[f_te] = lab_te, clf.predict(Xc_tr[f_te])
+        m, cm_cv = _classification("cv/train", y_cv, yh_cv, k)
+        metrics.update(m)
+        tm["cv_s"] = time.perf_counter() - t
+        t = time.perf_counter()
+        if W is None:
+            shap_imp = _shap_importance(fitted.classifier_, X[te], data.feature_names)
+        tm["shap_s"] = time.perf_counter() - t
+    return ProtocolResult(metrics=metrics, model=fitted, predictions=pd.DataFrame(pred), confusion_cv=cm_cv,
                           confusion_test=cm_test, shap_importance=shap_imp, train=data.subset(tr),
-                          test=data.subset(te), test_profiles={"true": A[te], "centroid": A_cent, "hybrid": A_hat},
-                          train_labels=y_tr, silhouette=silhouette, timings=tm)
+                          test=data.subset(te), test_profiles=profiles, train_labels=y_tr,
+                          silhouette=silhouette, timings=tm)
 
 
 def _shap_importance(clf: Any, X: np.ndarray, names: tuple[str, ...]) -> pd.DataFrame | None:

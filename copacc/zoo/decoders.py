@@ -1,23 +1,23 @@
-"""Residual decoders: predict the residual curve ``r_i = a_i - a*_{y_i}`` from context and label.
+"""The paper's 1D-CNN residual decoder and the soft-DTW loss (torch).
 
 CoP-ACC (Section III, "Context-Driven Classification and Residual Regression") refines the centroid
 ``a*_k`` of the selected cluster with a residual curve predicted from the 11-dimensional context
 vector ``x_i`` and the cluster label ``y_i``; the personalised profile is ``a*_{y} + r_hat``. All
-decoders here share one signature:
+residual decoders share one signature (the contract, the centroid baseline and the torch-free
+decoders are in :mod:`copacc.zoo.basic_decoders`, re-exported here):
 
-* ``fit(X (N, F), labels (N,) int, R (N, L)) -> self``
-* ``predict(X (M, F), labels (M,) int) -> (M, L)`` residuals (m/s^2).
+* ``fit(X (N, F), y (N, L), labels (N,) = None) -> self`` — ``y`` holds the residual curves R;
+* ``predict(X (M, F), labels (M,) = None) -> (M, L)`` residuals (m/s^2).
 
-Decoders
---------
-:class:`CentroidDecoder`
-    The paper's "centroid-only" baseline: a zero residual.
 :class:`Cnn1dDecoder`
     The paper's context-conditioned 1D-CNN decoder: a learned label embedding concatenated with the
     standardised context, fully connected layers, then stride-2 transposed 1-D convolutions up to an
     L-point residual. Trained with Adam on CPU, deterministically, with early stopping on a
     validation part of the training data and the paper's augmentations (Gaussian noise, temporal
-    warping; :func:`augment_residuals`) applied to the training part only.
+    warping; :func:`~copacc.zoo.basic_decoders.augment_residuals`) applied to the training part
+    only. Each epoch's validation loss goes to :func:`copacc.zoo.monitor.report` (Optuna pruning).
+:func:`soft_dtw`, :func:`soft_dtw_divergence`
+    The differentiable soft-DTW (Cuturi & Blondel 2017) behind ``Cnn1dDecoder(loss="soft_dtw")``.
 
 **Which labels to train on.** Eq. (residual_curve) defines the residual with the event's own cluster
 label, ``r_i = a_i - a*_{y_i}``, which implies training the decoder on the *true* labels ``y_i``,
@@ -31,9 +31,7 @@ Examples
 >>> rng = np.random.default_rng(0)
 >>> X, labels = rng.normal(size=(20, 3)), np.arange(20) % 2
 >>> R = 0.1 * X[:, :1] * np.sin(np.linspace(0, np.pi, 30))
->>> CentroidDecoder().fit(X, labels, R).predict(X[:2], labels[:2]).shape
-(2, 30)
->>> dec = Cnn1dDecoder(max_epochs=5, n_augment=1).fit(X, labels, R)
+>>> dec = Cnn1dDecoder(max_epochs=5, n_augment=1).fit(X, R, labels)
 >>> dec.predict(X[:4], labels[:4]).shape, dec.n_epochs_
 ((4, 30), 5)
 """
@@ -47,239 +45,30 @@ from numbers import Integral
 
 import numpy as np
 import torch
-from sklearn.base import BaseEstimator
 from sklearn.preprocessing import StandardScaler
-from sklearn.utils.validation import check_is_fitted
 from torch import nn
 
+from copacc.zoo.basic_decoders import (MIN_TRAIN_EVENTS, BaseResidualDecoder, CentroidDecoder,
+                                       augment_residuals)
+from copacc.zoo.monitor import report
+
 __all__ = [
-    "CentroidDecoder",
     "Cnn1dDecoder",
-    "augment_residuals",
     "soft_dtw",
     "soft_dtw_divergence",
+    "SOFT_DTW_GAMMA",
+    # re-exported from copacc.zoo.basic_decoders
+    "CentroidDecoder",
+    "augment_residuals",
     "MIN_TRAIN_EVENTS",
 ]
 
 _log = logging.getLogger(__name__)
 
-MIN_TRAIN_EVENTS = 5
-"""Fewest training events a decoder accepts (a split, a scaler and a network need a few)."""
-
 _LOSSES = ("mse", "soft_dtw")
 _TRAIN_LABELS = ("true", "predicted")
 SOFT_DTW_GAMMA = 0.1
 """Smoothing of the soft-DTW loss, in units of the standardised residual squared."""
-
-
-# --------------------------------------------------------------------------------------------------
-# input validation
-# --------------------------------------------------------------------------------------------------
-
-def _rows_list(mask: np.ndarray, limit: int = 10) -> str:
-    rows = np.flatnonzero(mask)
-    s = ", ".join(str(r) for r in rows[:limit])
-    return s + (f", ... ({len(rows)} rows)" if len(rows) > limit else "")
-
-
-def _check_X(X: np.ndarray, n_features: int | None = None) -> np.ndarray:
-    """X as a finite float64 (N, F) array; clear errors otherwise."""
-    X = np.asarray(X)
-    if X.ndim != 2:
-        raise ValueError(f"X must be a 2-D array (N events, F context features); got shape {X.shape}")
-    try:
-        X = X.astype(np.float64)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"X must be numeric; got dtype {X.dtype}") from e
-    bad = ~np.isfinite(X).all(axis=1)
-    if bad.any():
-        raise ValueError(f"X contains NaN or infinite values in row(s) {_rows_list(bad)}")
-    if n_features is not None and X.shape[1] != n_features:
-        raise ValueError(f"X has {X.shape[1]} feature(s) but the decoder was fitted with {n_features}; "
-                         f"got shape {X.shape}")
-    return X
-
-
-def _check_labels(labels: np.ndarray, n: int) -> np.ndarray:
-    """Labels as a 1-D int64 array of length n with non-negative values."""
-    lab = np.asarray(labels)
-    if lab.ndim != 1 or len(lab) != n:
-        raise ValueError(f"labels must be a 1-D array of length N = {n} (one per row of X); "
-                         f"got shape {lab.shape}")
-    if lab.dtype == bool or not (np.issubdtype(lab.dtype, np.integer) or np.issubdtype(lab.dtype, np.floating)):
-        raise ValueError(f"labels must be non-negative integers; got dtype {lab.dtype}")
-    if np.issubdtype(lab.dtype, np.floating):
-        bad = ~np.isfinite(lab) | (lab != np.round(lab))
-        if bad.any():
-            raise ValueError(f"labels must be non-negative integers; non-integer value(s) in row(s) "
-                             f"{_rows_list(bad)}")
-    lab = lab.astype(np.int64)
-    if (lab < 0).any():
-        raise ValueError(f"labels must be non-negative integers; negative value(s) in row(s) "
-                         f"{_rows_list(lab < 0)}")
-    return lab
-
-
-def _check_R(R: np.ndarray, n: int) -> np.ndarray:
-    """Residuals as a finite float64 (n, L) array."""
-    R = np.asarray(R, dtype=np.float64)
-    if R.ndim != 2 or R.shape[0] != n or R.shape[1] < 1:
-        raise ValueError(f"R must be a 2-D array of residual curves of shape (N, L) = ({n}, L) with "
-                         f"one row per row of X; got shape {R.shape}")
-    bad = ~np.isfinite(R).all(axis=1)
-    if bad.any():
-        raise ValueError(f"R contains NaN or infinite values in row(s) {_rows_list(bad)}")
-    return R
-
-
-def _check_predict_labels(labels: np.ndarray, n: int, classes: np.ndarray) -> np.ndarray:
-    """Predict-time labels: valid, and each one seen in fit."""
-    lab = _check_labels(labels, n)
-    unseen = np.setdiff1d(np.unique(lab), classes)
-    if len(unseen):
-        raise ValueError(f"label(s) {unseen.tolist()} were never seen in fit (known labels: "
-                         f"{classes.tolist()})")
-    return lab
-
-
-def _check_fit_inputs(X, labels, R) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    X = _check_X(X)
-    n = X.shape[0]
-    lab = _check_labels(labels, n)
-    R = _check_R(R, n)
-    if n < MIN_TRAIN_EVENTS:
-        raise ValueError(f"a residual decoder needs at least {MIN_TRAIN_EVENTS} training events; got {n}")
-    return X, lab, R
-
-
-# --------------------------------------------------------------------------------------------------
-# baseline
-# --------------------------------------------------------------------------------------------------
-
-class CentroidDecoder(BaseEstimator):
-    """The "no decoder" baseline: the residual is zero, so the profile is the centroid itself.
-
-    Attributes
-    ----------
-    L_ : int
-        Number of points of a residual curve, from ``R`` in :meth:`fit`.
-    n_features_in_ : int
-        Number of context features seen in :meth:`fit`.
-    classes_ : ndarray of int
-        Labels seen in :meth:`fit`.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> X, lab, R = np.zeros((6, 2)), np.array([0, 1, 0, 1, 0, 1]), np.ones((6, 4))
-    >>> CentroidDecoder().fit(X, lab, R).predict(X[:1], lab[:1])
-    array([[0., 0., 0., 0.]])
-    """
-
-    def __init__(self) -> None:
-        pass
-
-    def fit(self, X: np.ndarray, labels: np.ndarray, R: np.ndarray) -> "CentroidDecoder":
-        """Record the residual length ``L_`` (and the feature count, the labels); inputs as
-        :meth:`Cnn1dDecoder.fit`. Returns self."""
-        X, lab, R = _check_fit_inputs(X, labels, R)
-        self.n_features_in_ = X.shape[1]
-        self.classes_ = np.unique(lab)
-        self.L_ = R.shape[1]
-        return self
-
-    def predict(self, X: np.ndarray, labels: np.ndarray) -> np.ndarray:
-        """Zeros of shape (M, L_) (m/s^2); labels must have been seen in :meth:`fit`."""
-        check_is_fitted(self, "L_")
-        X = _check_X(X, self.n_features_in_)
-        _check_predict_labels(labels, X.shape[0], self.classes_)
-        return np.zeros((X.shape[0], self.L_))
-
-
-# --------------------------------------------------------------------------------------------------
-# augmentation
-# --------------------------------------------------------------------------------------------------
-
-def _random_warps(n: int, L: int, rng: np.random.Generator, max_disp: float) -> np.ndarray:
-    """``n`` smooth, strictly increasing time axes ``t + d(t)`` on [0, L-1], shape (n, L).
-
-    Each displacement ``d`` is a random combination of the first three sine modes (zero at both
-    ends, so the end points stay), scaled to a maximal displacement drawn uniformly in
-    [0, max_disp] samples, and shrunk further where needed so that the warped axis keeps a slope
-    >= 0.1 (strictly monotone).
-    """
-    t = np.arange(L, dtype=np.float64)                          # (L,) sample index
-    if L < 3 or max_disp <= 0 or n == 0:
-        return np.broadcast_to(t, (n, L)).copy()
-    k = np.arange(1, 4)                                         # (3,) sine modes
-    modes = np.sin(np.pi * k[:, None] * t[None, :] / (L - 1))   # (3, L)
-    c = rng.normal(size=(n, 3)) / k                             # (n, 3) smoother modes dominate
-    d = c @ modes                                               # (n, L) displacement, samples
-    d[:, [0, -1]] = 0.0                                         # exact zeros at the ends
-    amp = np.abs(d).max(axis=1)                                 # (n,)
-    target = rng.uniform(0.0, max_disp, size=n)                 # (n,) drawn maximal displacement
-    d *= np.divide(target, amp, out=np.zeros(n), where=amp > 0)[:, None]
-    steepest = np.minimum(np.diff(d, axis=1).min(axis=1), 0.0)  # (n,) most negative slope d'(t)
-    shrink = np.where(steepest < -0.9, 0.9 / np.maximum(-steepest, 1e-12), 1.0)  # keep 1 + d' >= 0.1
-    return t[None, :] + d * shrink[:, None]
-
-
-def augment_residuals(R: np.ndarray, rng: np.random.Generator, noise_std: float, warp_max: float,
-                      n_copies: int) -> np.ndarray:
-    """Augmented copies of residual curves: temporal warping, then additive Gaussian noise.
-
-    Each of the ``n_copies`` copies of each row of ``R`` is (1) resampled on a random smooth
-    monotone time warp ``t + d(t)`` of its L samples (``np.interp``), with both ends fixed and
-    maximal displacement ``|d| <= warp_max * L`` samples, then (2) perturbed with i.i.d. Gaussian
-    noise of standard deviation ``noise_std`` (same unit as ``R``, m/s^2). The input is not
-    modified. Used by :meth:`Cnn1dDecoder.fit` on the training part only.
-
-    Parameters
-    ----------
-    R : ndarray of shape (N, L)
-        Residual curves (m/s^2).
-    rng : numpy.random.Generator
-        Source of randomness; the output is a deterministic function of ``R`` and its state.
-    noise_std : float
-        Absolute noise standard deviation (m/s^2), >= 0 (``Cnn1dDecoder`` passes its relative
-        ``noise_std`` times the standard deviation of the training residuals).
-    warp_max : float
-        Maximal time displacement as a fraction of L, in [0, 0.5).
-    n_copies : int
-        Copies per row, >= 0.
-
-    Returns
-    -------
-    ndarray of shape (n_copies * N, L)
-        Copy ``c`` of row ``i`` is row ``c * N + i`` (copies stacked block-wise).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> R = np.sin(np.linspace(0, np.pi, 50))[None, :].repeat(3, axis=0)
-    >>> A = augment_residuals(R, np.random.default_rng(0), noise_std=0.0, warp_max=0.1, n_copies=2)
-    >>> A.shape, bool(np.allclose(A[:, [0, -1]], R[0, [0, -1]])), bool(A.max() <= R.max())
-    ((6, 50), True, True)
-    """
-    R = np.asarray(R, dtype=np.float64)
-    if R.ndim != 2:
-        raise ValueError(f"R must be 2-D (N, L); got shape {R.shape}")
-    if not (isinstance(n_copies, Integral) and n_copies >= 0):
-        raise ValueError(f"n_copies must be a non-negative integer; got {n_copies!r}")
-    if not noise_std >= 0:
-        raise ValueError(f"noise_std must be >= 0; got {noise_std}")
-    if not 0 <= warp_max < 0.5:
-        raise ValueError(f"warp_max must be in [0, 0.5); got {warp_max}")
-    N, L = R.shape
-    out = np.empty((n_copies * N, L))
-    t = np.arange(L, dtype=np.float64)
-    warps = _random_warps(n_copies * N, L, rng, warp_max * L)  # (n_copies * N, L) warped time axes
-    for row, w in enumerate(warps):
-        out[row] = np.interp(w, t, R[row % N])                  # resample on the warped axis
-    if noise_std > 0 and out.size:
-        out += rng.normal(0.0, noise_std, size=out.shape)
-    return out
-
 
 # --------------------------------------------------------------------------------------------------
 # soft-DTW
@@ -459,7 +248,7 @@ class _Cnn1dNet(nn.Module):
         return out[:, 0, : self.L]                                # (B, L)
 
 
-class Cnn1dDecoder(BaseEstimator):
+class Cnn1dDecoder(BaseResidualDecoder):
     """The paper's context-conditioned 1D-CNN residual decoder.
 
     The cluster label goes through a learned embedding, is concatenated with the standardised
@@ -467,7 +256,9 @@ class Cnn1dDecoder(BaseEstimator):
     L-point residual curve (layer shapes in :class:`_Cnn1dNet`; defaults with L = 100:
     ``(B, 8 + F) -> (B, 128) -> (B, 32, 25) -> (B, 16, 50) -> (B, 1, 100)``).
 
-    Training (:meth:`fit`), all on CPU and deterministic for a given ``random_state``:
+    ``fit(X, y, labels=None)`` / ``predict(X, labels=None)`` as every decoder
+    (:class:`~copacc.zoo.basic_decoders.BaseResidualDecoder`). Training, all on CPU and
+    deterministic for a given ``random_state``:
 
     1. **Split.** If ``val_fraction > 0`` a validation part is drawn from the training data,
        stratified by label (``val_fraction * n_k`` rounded half up events of label k, at least one event
@@ -489,6 +280,9 @@ class Cnn1dDecoder(BaseEstimator):
        computed; the weights with the lowest validation loss are kept, and training stops after
        ``patience`` epochs without improvement (or at ``max_epochs``). With ``val_fraction == 0``
        there is no early stopping: ``max_epochs`` epochs are trained and the last weights kept.
+    6. **Monitoring.** After each epoch ``copacc.zoo.monitor.report(epoch, loss)`` is called with the
+       validation loss (the training loss if there is no validation part), so an Optuna search
+       can prune the trial (the pruning exception propagates; torch's global state is restored).
 
     Parameters
     ----------
@@ -559,7 +353,7 @@ class Cnn1dDecoder(BaseEstimator):
     >>> rng = np.random.default_rng(0)
     >>> X, labels = rng.normal(size=(40, 3)), np.arange(40) % 3
     >>> R = 0.05 * X[:, :1] * np.sin(np.linspace(0, np.pi, 100))
-    >>> dec = Cnn1dDecoder(max_epochs=20, random_state=0).fit(X, labels, R)
+    >>> dec = Cnn1dDecoder(max_epochs=20, random_state=0).fit(X, R, labels)
     >>> dec.predict(X[:5], labels[:5]).shape
     (5, 100)
     >>> len(dec.val_index_), len(dec.history_) == dec.n_epochs_
@@ -590,7 +384,7 @@ class Cnn1dDecoder(BaseEstimator):
         self.n_threads = n_threads
 
     # ---------------------------------------------------------------------------------------------
-    def _check_params(self) -> tuple[int, ...]:
+    def _check_params(self) -> None:
         def pos_int(name: str, v, minimum: int = 1) -> None:
             if not (isinstance(v, Integral) and not isinstance(v, bool) and v >= minimum):
                 raise ValueError(f"{name} must be an integer >= {minimum}; got {v!r}")
@@ -617,7 +411,6 @@ class Cnn1dDecoder(BaseEstimator):
             raise ValueError(f"loss must be one of {_LOSSES}; got {self.loss!r}")
         if self.random_state is not None and not isinstance(self.random_state, Integral):
             raise ValueError(f"random_state must be an int or None; got {self.random_state!r}")
-        return channels
 
     def _split(self, lab: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Stratified (train, val) row indices; val empty if val_fraction == 0."""
@@ -649,32 +442,18 @@ class Cnn1dDecoder(BaseEstimator):
         return torch.mean(soft_dtw_divergence(pred, target, SOFT_DTW_GAMMA)) / pred.shape[1]
 
     # ---------------------------------------------------------------------------------------------
-    def fit(self, X: np.ndarray, labels: np.ndarray, R: np.ndarray) -> "Cnn1dDecoder":
+    def _fit(self, X: np.ndarray, R: np.ndarray, lab: np.ndarray) -> None:
         """Train the decoder (split, scaling, augmentation, Adam, early stopping; see the class doc).
 
-        Parameters
-        ----------
-        X : ndarray of shape (N, F)
-            Context vectors (finite), N >= 5.
-        labels : ndarray of shape (N,)
-            Non-negative integer cluster labels the residuals refer to.
-        R : ndarray of shape (N, L)
-            Residual curves ``a_i - a*_{y_i}`` (m/s^2).
-
-        Returns
-        -------
-        self
+        Called by :meth:`~copacc.zoo.basic_decoders.BaseResidualDecoder.fit` with validated
+        contexts ``X`` (N, F), residuals ``R`` (N, L) and labels (N,).
         """
-        channels = self._check_params()
-        X, lab, R = _check_fit_inputs(X, labels, R)
+        channels = tuple(int(c) for c in self.channels)
         N, L = R.shape
         seed = (int(np.random.SeedSequence().generate_state(1)[0]) if self.random_state is None
                 else int(self.random_state))
         rng = np.random.default_rng(seed)
 
-        self.n_features_in_ = X.shape[1]
-        self.L_ = L
-        self.classes_ = np.unique(lab)
         self.n_classes_ = len(self.classes_)
         self.seed_ = seed
         train_idx, val_idx = self._split(lab, rng)
@@ -749,6 +528,8 @@ class Cnn1dDecoder(BaseEstimator):
                     else:
                         val_loss = math.nan
                     history.append((train_loss, val_loss))
+                    # pruning hook (Optuna); without a validation part the training loss stands in
+                    report(epoch, val_loss if has_val else train_loss)
                     if has_val:
                         if val_loss < best_val:
                             best_val, best_epoch, since_best = val_loss, epoch, 0
@@ -776,28 +557,10 @@ class Cnn1dDecoder(BaseEstimator):
         _log.info("Cnn1dDecoder: %d train / %d val events, L = %d, %d epoch(s), best epoch %d, "
                   "best val loss %.4g (%s, standardised)", len(train_idx), len(val_idx), L, self.n_epochs_,
                   self.best_epoch_, self.best_val_loss_, self.loss)
-        return self
 
-    def predict(self, X: np.ndarray, labels: np.ndarray) -> np.ndarray:
-        """Predicted residual curves; no augmentation, eval mode, no gradient.
-
-        Parameters
-        ----------
-        X : ndarray of shape (M, F)
-            Context vectors (finite), same F as in :meth:`fit`.
-        labels : ndarray of shape (M,)
-            Cluster labels (for example the classifier's), each seen in :meth:`fit`.
-
-        Returns
-        -------
-        ndarray of shape (M, L_)
-            Residuals (m/s^2); add the centroid of the label to obtain the profile.
-        """
-        check_is_fitted(self, "module_")
-        X = _check_X(X, self.n_features_in_)
-        lab = _check_predict_labels(labels, X.shape[0], self.classes_)
-        if X.shape[0] == 0:
-            return np.zeros((0, self.L_))
+    def _predict(self, X: np.ndarray, lab: np.ndarray) -> np.ndarray:
+        """Residual curves (M, L) in m/s^2 for validated ``X`` (M >= 1, F) and seen labels (M,);
+        no augmentation, eval mode, no gradient."""
         xt = torch.as_tensor(self.scaler_.transform(X), dtype=torch.float32)            # (M, F)
         lt = torch.as_tensor(np.searchsorted(self.classes_, lab), dtype=torch.long)    # (M,)
         self.module_.eval()

@@ -11,7 +11,11 @@
    errors at training time; the paper's overview says the regressor is "conditioned on ... the
    predicted cluster label", its equation uses the true one).
 
-``predict(X)`` returns ``a*_{ŷ} + r̂(x, ŷ)`` with ``ŷ`` the classifier's label. ``predict_centroid``
+``predict(X)`` returns ``a*_{ŷ} + r̂(x, ŷ)`` with ``ŷ`` the classifier's label.
+
+A classifier that reads the raw pre-manoeuvre signals (``_copacc_input = "windows"``, e.g. the
+ROCKET-family classifier) gets the EventSet's context windows, passed as ``windows=`` (N, C, T) to
+``fit`` and every predict method; the decoder always reads the 11 context features. ``predict_centroid``
 is the centroid-only baseline, ``predict_proba`` the classifier's cluster probabilities, and
 ``predict_with_labels`` evaluates with given (e.g. oracle) labels.
 
@@ -33,34 +37,47 @@ Examples
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
-from sklearn.base import BaseEstimator, clone
+from sklearn.base import clone
 from sklearn.model_selection import StratifiedKFold, cross_val_predict
 from sklearn.utils.validation import check_is_fitted
 
-__all__ = ["HybridProfilePredictor", "check_inputs"]
+from copacc.zoo.base import BaseProfilePredictor, check_inputs, input_kind
+
+__all__ = ["HybridProfilePredictor", "check_inputs", "check_windows", "selector_for"]
 
 
-def check_inputs(X: np.ndarray, A: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray | None]:
-    """Validate contexts (N, F) and profiles (N, L): 2-D, finite, aligned; clear errors otherwise."""
-    X = np.asarray(X, float)
-    if X.ndim != 2:
-        raise ValueError(f"contexts must be 2-D (N, F), got shape {X.shape}")
-    bad = ~np.isfinite(X).all(axis=1)
-    if bad.any():
-        raise ValueError(f"contexts have NaN/inf in rows {np.flatnonzero(bad)[:10].tolist()} "
-                         f"({bad.sum()} rows); the EventSet build skips such events — check the input")
-    if A is not None:
-        A = np.asarray(A, float)
-        if A.ndim != 2 or len(A) != len(X):
-            raise ValueError(f"profiles must be (N, L) with N = {len(X)}, got shape {A.shape}")
-        if not np.isfinite(A).all():
-            raise ValueError("profiles contain NaN/inf")
-    return X, A
+def check_windows(windows: Any, n: int, needed: bool) -> np.ndarray | None:
+    """Validate context windows (N, C, T) for a window-reading classifier; None if not ``needed``."""
+    if not needed:
+        return None
+    if windows is None:
+        raise ValueError("the classifier reads the context windows (N, C, T): pass windows=EventSet.windows")
+    W = np.asarray(windows, dtype=float)
+    if W.ndim != 3 or len(W) != n:
+        raise ValueError(f"windows must be (N, C, T) with N = {n}, got shape {W.shape}")
+    return W
 
 
-class HybridProfilePredictor(BaseEstimator):
+def selector_for(k_selection: Any, clusterer: Any) -> Any:
+    """A clone of ``k_selection`` that varies the pipeline's ``clusterer`` when it names none itself.
+
+    A selector's ``clusterer=None`` means "the pipeline's": K is chosen on the clusters the
+    pipeline will use (DTW k-means K from DTW k-means clusterings, ...). A selector that needs a
+    likelihood (``needs_bic = True``, the BIC rule) keeps its own default if the pipeline's clusterer
+    has no ``bic``.
+    """
+    ks = clone(k_selection)
+    params = ks.get_params(deep=False)
+    if "clusterer" in params and params["clusterer"] is None and (
+            hasattr(clusterer, "bic") or not getattr(ks, "needs_bic", False)):
+        ks.set_params(clusterer=clone(clusterer))
+    return ks
+
+
+class HybridProfilePredictor(BaseProfilePredictor):
     """CoP-ACC: clusterer + K selection + classifier + residual decoder (see module docstring).
 
     Parameters
@@ -70,9 +87,9 @@ class HybridProfilePredictor(BaseEstimator):
     k_selection : object
         ``select(A) -> K``.
     classifier : classifier
-        Any scikit-learn classifier.
+        Any scikit-learn classifier (on the contexts, or on the windows if it declares so).
     decoder : estimator
-        ``fit(X, labels, R)`` / ``predict(X, labels)``.
+        ``fit(X, R, labels=...)`` / ``predict(X, labels=...)``.
     train_labels : {"true", "predicted"}
         Labels the decoder is trained with.
     """
@@ -85,20 +102,34 @@ class HybridProfilePredictor(BaseEstimator):
         self.decoder = decoder
         self.train_labels = train_labels
 
-    def fit(self, X: np.ndarray, A: np.ndarray, clusters: tuple[np.ndarray, np.ndarray] | None = None
-            ) -> "HybridProfilePredictor":
-        """Fit on contexts ``X`` (N, F) and profiles ``A`` (N, L).
+    @property
+    def uses_windows(self) -> bool:
+        """Whether the classifier reads the context windows instead of the features."""
+        return input_kind(self.classifier) == "windows"
+
+    def _clf_input(self, X: np.ndarray, windows: Any) -> np.ndarray:
+        W = check_windows(windows, len(X), self.uses_windows)
+        return X if W is None else W
+
+    def fit(self, X: Any, y: Any, clusters: tuple[np.ndarray, np.ndarray] | None = None,
+            windows: Any = None) -> "HybridProfilePredictor":
+        """Fit on contexts ``X`` (N, F) and profiles ``y`` = A (N, L).
 
         ``clusters=(labels, centroids)`` skips the clustering and uses given ones (the protocol's
-        ``cluster_scope: all`` option, which clusters all events before splitting).
+        ``cluster_scope: all`` option, which clusters all events before splitting). ``windows``
+        (N, C, T) are needed if the classifier reads them.
         """
-        X, A = check_inputs(X, A)
+        return super().fit(X, y, clusters=clusters, windows=windows)
+
+    def _fit(self, X: np.ndarray, A: np.ndarray, clusters: tuple[np.ndarray, np.ndarray] | None = None,
+             windows: Any = None) -> "HybridProfilePredictor":
         self.timings_ = {}
         t = time.perf_counter()
         if self.train_labels not in ("true", "predicted"):
             raise ValueError(f"train_labels = {self.train_labels!r} is invalid: expected 'true' or 'predicted'")
+        Xc = self._clf_input(X, windows)
         if clusters is None:
-            self.k_selection_ = clone(self.k_selection)
+            self.k_selection_ = selector_for(self.k_selection, self.clusterer)
             self.k_ = int(self.k_selection_.select(A))
             self.clusterer_ = clone(self.clusterer).set_params(n_clusters=self.k_).fit(A)
             y, self.centroids_ = self.clusterer_.labels_, self.clusterer_.centroids_
@@ -114,45 +145,47 @@ class HybridProfilePredictor(BaseEstimator):
             raise ValueError(f"cluster(s) {np.flatnonzero(counts < 2).tolist()} have fewer than 2 members "
                              f"(sizes {counts.tolist()}); choose a smaller K (k_selection)")
         t = time.perf_counter()
-        self.classifier_ = clone(self.classifier).fit(X, y)
+        self.classifier_ = clone(self.classifier).fit(Xc, y)
         self.timings_["classifier_s"] = time.perf_counter() - t
         t = time.perf_counter()
         if self.train_labels == "predicted":
             cv = StratifiedKFold(n_splits=int(min(5, counts.min())), shuffle=True, random_state=0)
-            dec_labels = np.asarray(cross_val_predict(clone(self.classifier), X, y, cv=cv), int)
+            dec_labels = np.asarray(cross_val_predict(clone(self.classifier), Xc, y, cv=cv), int)
         else:
             dec_labels = y
         # residual against the centroid of the label the decoder is conditioned on, so that
         # centroid + residual adds up to the profile in both modes
-        R = A - self.centroids_[dec_labels]
-        self.decoder_ = clone(self.decoder).fit(X, dec_labels, R)
+        R = A - self.centroids_[dec_labels]                       # (N, L)
+        self.decoder_ = clone(self.decoder).fit(X, R, labels=dec_labels)
         self.timings_["decoder_s"] = time.perf_counter() - t
-        self.n_features_in_ = X.shape[1]
-        self.L_ = A.shape[1]
         return self
 
-    def predict_labels(self, X: np.ndarray) -> np.ndarray:
+    def predict_labels(self, X: Any, windows: Any = None) -> np.ndarray:
+        """The classifier's cluster labels (N,)."""
         check_is_fitted(self, "classifier_")
-        X, _ = check_inputs(X)
-        return np.asarray(self.classifier_.predict(X), int)
+        X, _ = check_inputs(X, n_features=self.n_features_in_, estimator=self)
+        return np.asarray(self.classifier_.predict(self._clf_input(X, windows)), int)
 
-    def predict_proba(self, X: np.ndarray) -> np.ndarray:
+    def predict_proba(self, X: Any, windows: Any = None) -> np.ndarray:
         """Cluster probabilities (N, K)."""
         check_is_fitted(self, "classifier_")
-        X, _ = check_inputs(X)
-        return self.classifier_.predict_proba(X)
+        X, _ = check_inputs(X, n_features=self.n_features_in_, estimator=self)
+        return self.classifier_.predict_proba(self._clf_input(X, windows))
 
-    def predict_with_labels(self, X: np.ndarray, labels: np.ndarray) -> np.ndarray:
-        """Centroid of ``labels`` plus the decoded residual (N, L)."""
+    def predict_with_labels(self, X: Any, labels: Any) -> np.ndarray:
+        """Centroid of ``labels`` plus the decoded residual (N, L) — e.g. with oracle labels."""
         check_is_fitted(self, "decoder_")
-        X, _ = check_inputs(X)
+        X, _ = check_inputs(X, n_features=self.n_features_in_, estimator=self)
         labels = np.asarray(labels, int)
-        return self.centroids_[labels] + self.decoder_.predict(X, labels)
+        if labels.shape != (len(X),) or labels.min(initial=0) < 0 or labels.max(initial=0) >= self.k_:
+            raise ValueError(f"labels must be (N,) = ({len(X)},) integers in [0, {self.k_ - 1}]")
+        out = self.centroids_[labels] + np.asarray(self.decoder_.predict(X, labels=labels)).reshape(len(X), -1)
+        return out[:, 0] if getattr(self, "_target_1d", False) else out
 
-    def predict_centroid(self, X: np.ndarray) -> np.ndarray:
+    def predict_centroid(self, X: Any, windows: Any = None) -> np.ndarray:
         """The centroid-only baseline: ``a*_{ŷ}`` (N, L)."""
-        return self.centroids_[self.predict_labels(X)]
+        return self.centroids_[self.predict_labels(X, windows)]
 
-    def predict(self, X: np.ndarray) -> np.ndarray:
-        """Predicted profiles ``a*_{ŷ} + r̂`` (N, L)."""
-        return self.predict_with_labels(X, self.predict_labels(X))
+    def _predict(self, X: np.ndarray, windows: Any = None) -> np.ndarray:
+        lab = np.asarray(self.classifier_.predict(self._clf_input(X, windows)), int)
+        return self.centroids_[lab] + np.asarray(self.decoder_.predict(X, labels=lab)).reshape(len(X), -1)

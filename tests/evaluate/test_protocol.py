@@ -53,7 +53,7 @@ def test_same_seed_gives_identical_results(default_ds, default_es, paper_run) ->
     model, pcfg = _paper()
     again = run_protocol(es, model, pcfg, seed=0, truth_intent=_intents(default_ds, es))
     assert again.metrics == paper_run.metrics
-    np.testing.assert_array_equal(again.test_profiles["hybrid"], paper_run.test_profiles["hybrid"])
+    np.testing.assert_array_equal(again.test_profiles["prediction"], paper_run.test_profiles["prediction"])
 
 
 def test_training_sees_no_test_event(default_es, paper_run, monkeypatch) -> None:

@@ -1,20 +1,31 @@
-"""Residual decoders (copacc.zoo.decoders): shapes, learning, determinism, augmentation hygiene,
-input errors, soft-DTW and pickling. Small problems only (the file runs in well under 40 s)."""
+"""Residual decoders (copacc.zoo.basic_decoders, copacc.zoo.decoders): the fit(X, R, labels) API,
+known answers of the light decoders, the CNN's learning, determinism, augmentation hygiene, monitor
+reports, input errors, soft-DTW, pickling, configs and scikit-learn's estimator checks.
+Small problems only (the file runs in well under 40 s)."""
 
 from __future__ import annotations
 
+import inspect
 import pickle
+import subprocess
+import sys
 
 import cloudpickle
 import numpy as np
 import pytest
 import torch
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
 from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
+from sklearn.utils.estimator_checks import check_estimator
 
+import copacc.zoo.basic_decoders as basic_decoders
 import copacc.zoo.decoders as decoders
-from copacc.zoo.decoders import (CentroidDecoder, Cnn1dDecoder, augment_residuals, soft_dtw,
-                                 soft_dtw_divergence)
+from copacc.zoo.basic_decoders import CentroidDecoder, KnnDecoder, MlpDecoder, RidgeDecoder
+from copacc.zoo.decoders import Cnn1dDecoder, augment_residuals, soft_dtw, soft_dtw_divergence
+from copacc.zoo.monitor import monitoring
+from tests.conftest import ROOT
 
 FAST = dict(max_epochs=15, n_augment=1, patience=5)
 
@@ -59,11 +70,11 @@ def _hard_dtw(x: np.ndarray, y: np.ndarray) -> float:
 @pytest.mark.parametrize("L", [20, 100])
 def test_output_shape(L: int) -> None:
     X, lab, R = _problem(12, L)
-    dec = Cnn1dDecoder(max_epochs=3, n_augment=1).fit(X, lab, R)
+    dec = Cnn1dDecoder(max_epochs=3, n_augment=1).fit(X, R, lab)
     assert dec.predict(X[:5], lab[:5]).shape == (5, L)
     assert dec.predict(X[:0], lab[:0]).shape == (0, L)
     assert dec.L_ == L and dec.n_features_in_ == 3 and dec.n_classes_ == 2
-    base = CentroidDecoder().fit(X, lab, R)
+    base = CentroidDecoder().fit(X, R, lab)
     assert base.L_ == L
     np.testing.assert_array_equal(base.predict(X[:5], lab[:5]), np.zeros((5, L)))
 
@@ -79,24 +90,192 @@ def test_clone_and_get_params_round_trip() -> None:
     assert twin.get_params() == dec.get_params() and twin is not dec
     assert Cnn1dDecoder(**dec.get_params()).get_params() == dec.get_params()
     X, lab, R = _problem(12, 20)
-    fitted = Cnn1dDecoder(max_epochs=2).fit(X, lab, R)
+    fitted = Cnn1dDecoder(max_epochs=2).fit(X, R, lab)
     assert not hasattr(clone(fitted), "module_")
     assert clone(CentroidDecoder()).get_params() == {}
 
 
 def test_three_stage_network_reaches_odd_lengths() -> None:
     X, lab, R = _problem(10, 37)
-    dec = Cnn1dDecoder(channels=(8, 8, 4), kernel_size=4, max_epochs=2).fit(X, lab, R)
+    dec = Cnn1dDecoder(channels=(8, 8, 4), kernel_size=4, max_epochs=2).fit(X, R, lab)
     assert dec.module_.L0 == 5                        # ceil(37 / 2**3)
     assert dec.predict(X, lab).shape == (10, 37)
 
+
+# ------------------------------------------------------------------------ the API, every decoder
+
+def _light() -> list:
+    return [CentroidDecoder(), RidgeDecoder(), KnnDecoder(), MlpDecoder(max_iter=50, random_state=0)]
+
+
+def _all_fast() -> list:
+    return _light() + [Cnn1dDecoder(max_epochs=2, n_augment=1),
+                       Cnn1dDecoder(max_epochs=2, n_augment=1, loss="soft_dtw")]
+
+
+_IDS = ["centroid", "ridge", "knn", "mlp", "cnn1d", "cnn1d_soft_dtw"]
+
+
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
+@pytest.mark.parametrize("dec", _all_fast(), ids=_IDS)
+def test_api_labels_optional_1d_targets_unknown_labels(dec) -> None:
+    X, lab, R = _problem(24, 12, K=3)
+    fitted = clone(dec).fit(X, R, lab)
+    assert fitted.n_features_in_ == 3 and fitted.L_ == 12 and fitted.classes_.tolist() == [0, 1, 2]
+    assert fitted.predict(X[:4], lab[:4]).shape == (4, 12)
+    assert fitted.predict(X[:0], lab[:0]).shape == (0, 12)
+    with pytest.raises(ValueError, match=r"label\(s\) \[3\] were never seen in fit \(known labels: \[0, 1, 2\]\)"):
+        fitted.predict(X[:2], np.array([0, 3]))
+    one = clone(dec).fit(X, R)                                          # labels=None: one cluster
+    assert one.classes_.tolist() == [0] and one.predict(X[:3]).shape == (3, 12)
+    with pytest.raises(ValueError, match=r"label\(s\) \[1\] were never seen"):
+        one.predict(X[:2], np.array([0, 1]))
+    flat = clone(dec).fit(X, R[:, 0], lab)                              # 1-D target: L = 1, 1-D output
+    assert flat.L_ == 1 and flat.predict(X[:5], lab[:5]).shape == (5,)
+    with pytest.raises(NotFittedError):
+        clone(dec).predict(X, lab)
+
+
+def test_centroid_decoder_is_reexported_and_torch_free_module() -> None:
+    assert decoders.CentroidDecoder is basic_decoders.CentroidDecoder
+    assert decoders.augment_residuals is basic_decoders.augment_residuals
+    code = ("import sys, copacc.zoo.basic_decoders, copacc.zoo.classifiers; "
+            "bad = [m for m in ('torch', 'sktime') if m in sys.modules]; assert not bad, bad")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+# -------------------------------------------------------------------- known answers, light decoders
+
+def test_ridge_decoder_recovers_an_exactly_linear_residual_map() -> None:
+    rng = np.random.default_rng(0)
+    N, F, L, K = 60, 4, 7, 3
+    X = rng.normal(size=(N, F)) * [1.0, 10.0, 0.1, 100.0] + [0.0, 5.0, -1.0, 50.0]    # mixed units
+    lab = np.arange(N) % K
+    B, offset, c = rng.normal(size=(F, L)), rng.normal(size=(K, L)), rng.normal(size=L)
+    R = X @ B + offset[lab] + c                                         # r = x B + d_label + c, exactly
+    dec = RidgeDecoder(alpha=1e-10).fit(X, R, lab)
+    X_new, lab_new = rng.normal(size=(10, F)) * 3.0, rng.integers(0, K, 10)
+    np.testing.assert_allclose(dec.predict(X_new, lab_new), X_new @ B + offset[lab_new] + c, atol=1e-6)
+    # a strong penalty shrinks towards the mean residual
+    shrunk = RidgeDecoder(alpha=1e6).fit(X, R, lab).predict(X_new, lab_new)
+    np.testing.assert_allclose(shrunk, np.tile(R.mean(axis=0), (10, 1)), atol=0.05 * np.abs(R).max())
+
+
+def test_knn_decoder_one_neighbour_returns_training_residuals_and_never_mixes_labels() -> None:
+    rng = np.random.default_rng(1)
+    X = rng.normal(size=(30, 3))
+    lab = np.arange(30) % 2
+    R = rng.normal(size=(30, 8))
+    dec = KnnDecoder(n_neighbors=1).fit(X, R, lab)
+    np.testing.assert_array_equal(dec.predict(X, lab), R)               # each training input: its residual
+    # the same contexts with the other label: the nearest event *of that label*, never the own row
+    other = dec.predict(X, 1 - lab)
+    for i in range(30):
+        same = np.flatnonzero(lab == 1 - lab[i])
+        j = same[np.argmin(np.linalg.norm(dec.scaler_.transform(X[same]) - dec.scaler_.transform(X[i:i + 1]),
+                                          axis=1))]
+        np.testing.assert_array_equal(other[i], R[j])
+    # label 1's residuals are far from label 0's: no prediction for label 0 leaves label 0's range
+    R2 = np.where(lab[:, None] == 0, 0.0, 100.0) + R
+    p = KnnDecoder(n_neighbors=5, weights="uniform").fit(X, R2, lab).predict(rng.normal(size=(50, 3)),
+                                                                              np.zeros(50, int))
+    assert p.max() < 50.0 and dec.fallback_labels_.size == 0
+
+
+def test_knn_decoder_small_label_falls_back_to_all_events(caplog) -> None:
+    X = np.arange(8.0)[:, None]
+    lab = np.array([0, 0, 0, 0, 0, 0, 1, 1])                            # label 1: 2 < n_neighbors events
+    R = np.where(lab == 0, 0.0, 1.0)[:, None] * np.ones((1, 3))
+    with caplog.at_level("WARNING"):
+        dec = KnnDecoder(n_neighbors=3, weights="uniform").fit(X, R, lab)
+    assert dec.fallback_labels_.tolist() == [1] and "fewer than n_neighbors" in caplog.text
+    # x = 7 with label 1: the 3 nearest of all events are x = 7, 6 (label 1) and 5 (label 0)
+    np.testing.assert_allclose(dec.predict([[7.0]], [1]), [[2 / 3] * 3])
+    np.testing.assert_allclose(dec.predict([[7.0]], [0]), [[0.0] * 3])   # label 0 stays within label 0
+    with pytest.raises(ValueError, match="n_neighbors = 9 is larger than the number of training events"):
+        KnnDecoder(n_neighbors=9).fit(X, R, lab)
+    with pytest.raises(ValueError, match="weights must be one of"):
+        KnnDecoder(weights="gaussian").fit(X, R, lab)
+
+
+@pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
+def test_mlp_decoder_is_deterministic_and_learns() -> None:
+    X, lab, R = _problem(80, 20, K=2)
+    p0 = MlpDecoder(random_state=0).fit(X, R, lab).predict(X, lab)
+    p1 = MlpDecoder(random_state=0).fit(X, R, lab).predict(X, lab)
+    p2 = MlpDecoder(random_state=1).fit(X, R, lab).predict(X, lab)
+    np.testing.assert_array_equal(p0, p1)
+    assert not np.allclose(p0, p2)
+    assert np.mean((p0 - R) ** 2) < 0.2 * R.var()
+    small = MlpDecoder(max_iter=20, random_state=0).fit(X[:10], R[:10], lab[:10])
+    assert small.early_stopping_ is False and small.n_iter_ == 20       # too few events to hold out 2
+    with pytest.raises(ValueError, match="hidden_layer_sizes must be a non-empty tuple"):
+        MlpDecoder(hidden_layer_sizes=()).fit(X, R, lab)
+
+
+# ------------------------------------------------------------------------------- CNN monitor reports
+
+def test_cnn_reports_one_monitor_value_per_epoch() -> None:
+    X, lab, R = _problem(20, 20)
+    seen: list[tuple[int, float]] = []
+    with monitoring(lambda step, value: seen.append((step, value))):
+        dec = Cnn1dDecoder(max_epochs=8, patience=100, n_augment=1, random_state=0).fit(X, R, lab)
+    assert [s for s, _ in seen] == list(range(1, dec.n_epochs_ + 1)) == list(range(1, 9))
+    assert [v for _, v in seen] == pytest.approx([v for _, v in dec.history_])   # the validation losses
+    seen.clear()
+    with monitoring(lambda step, value: seen.append((step, value))):   # no validation part: train loss
+        dec = Cnn1dDecoder(max_epochs=3, val_fraction=0.0, n_augment=0, random_state=0).fit(X, R, lab)
+    assert [v for _, v in seen] == pytest.approx([t for t, _ in dec.history_])
+
+
+def test_a_pruning_callback_stops_the_fit_and_restores_torch_state() -> None:
+    class Pruned(Exception):
+        pass
+
+    def prune(step: int, value: float) -> None:
+        if step == 2:
+            raise Pruned
+
+    X, lab, R = _problem(20, 20)
+    threads, det = torch.get_num_threads(), torch.are_deterministic_algorithms_enabled()
+    with monitoring(prune), pytest.raises(Pruned):
+        Cnn1dDecoder(max_epochs=10, n_augment=1, n_threads=2).fit(X, R, lab)
+    assert torch.get_num_threads() == threads and torch.are_deterministic_algorithms_enabled() == det
+
+
+# ---------------------------------------------------------------------------- configs, sklearn checks
+
+@pytest.mark.parametrize("path", sorted((ROOT / "conf" / "model" / "decoder").glob("*.yaml")), ids=lambda p: p.stem)
+def test_decoder_configs_instantiate_with_exactly_the_constructor_args(path) -> None:
+    cfg = OmegaConf.create({"seed": 7, "decoder": OmegaConf.load(path)})
+    dec = instantiate(cfg.decoder)
+    keys = set(OmegaConf.to_container(cfg.decoder)) - {"_target_", "_convert_"}
+    assert keys == set(inspect.signature(type(dec)).parameters)
+    assert clone(dec).get_params() == dec.get_params()
+    if "random_state" in keys:
+        assert dec.random_state == 7
+    if path.stem == "cnn1d_soft_dtw":
+        assert dec.loss == "soft_dtw" and dec.max_epochs * 1.6 < 60     # ~1.5 s / epoch on 107 events
+
+
+#: checks expected to fail, per decoder class, with the reason (none at present)
+EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {}
+
+
+@pytest.mark.filterwarnings("ignore")
+@pytest.mark.parametrize("dec", _all_fast(), ids=_IDS)
+def test_sklearn_estimator_checks(dec) -> None:
+    expected = EXPECTED_FAILED_CHECKS.get(type(dec).__name__, {})
+    results = check_estimator(dec, on_fail=None, on_skip=None, expected_failed_checks=expected)
+    failed = [(r["check_name"], repr(r["exception"])[:300]) for r in results if r["status"] == "failed"]
+    assert not failed, failed
 
 # ------------------------------------------------------------------------------------------ learning
 
 def test_overfits_a_tiny_set() -> None:
     X, lab, R = _problem(8, 40)
     dec = Cnn1dDecoder(n_augment=0, noise_std=0.0, warp_max=0.0, val_fraction=0.0, max_epochs=300,
-                       batch_size=8, random_state=0).fit(X, lab, R)
+                       batch_size=8, random_state=0).fit(X, R, lab)
     mse = np.mean((dec.predict(X, lab) - R) ** 2)
     assert mse < 0.05 * R.var(), (mse, R.var())
     # no validation part -> no early stopping, the full budget is trained
@@ -113,7 +292,7 @@ def test_generalises_on_a_structured_problem() -> None:
     amp = X[:, 0] + 0.5 * X[:, 1] * (2 * lab - 1)                       # zero-mean amplitude
     R = 0.05 * amp[:, None] * bump + 0.003 * rng.normal(size=(N, L))
     tr, te = np.arange(120), np.arange(120, N)
-    dec = Cnn1dDecoder(max_epochs=150, n_augment=1, patience=20, random_state=0).fit(X[tr], lab[tr], R[tr])
+    dec = Cnn1dDecoder(max_epochs=150, n_augment=1, patience=20, random_state=0).fit(X[tr], R[tr], lab[tr])
     mse = np.mean((dec.predict(X[te], lab[te]) - R[te]) ** 2)
     mse_zero = np.mean(R[te] ** 2)
     assert mse < 0.5 * mse_zero, (mse, mse_zero)
@@ -123,7 +302,7 @@ def test_early_stopping_keeps_the_best_validation_state() -> None:
     rng = np.random.default_rng(2)
     X, lab = rng.normal(size=(30, 3)), np.arange(30) % 3
     R = 0.05 * rng.normal(size=(30, 20))                                # pure noise: stops early
-    dec = Cnn1dDecoder(max_epochs=300, patience=5, n_augment=1, random_state=0).fit(X, lab, R)
+    dec = Cnn1dDecoder(max_epochs=300, patience=5, n_augment=1, random_state=0).fit(X, R, lab)
     vals = [v for _, v in dec.history_]
     assert dec.n_epochs_ < 300 and dec.n_epochs_ == dec.best_epoch_ + 5 == len(vals)
     assert dec.best_val_loss_ == min(vals) == vals[dec.best_epoch_ - 1]
@@ -136,9 +315,9 @@ def test_early_stopping_keeps_the_best_validation_state() -> None:
 
 def test_same_seed_same_predictions_other_seed_different() -> None:
     X, lab, R = _problem(20, 20)
-    p0 = Cnn1dDecoder(random_state=3, **FAST).fit(X, lab, R).predict(X, lab)
-    p1 = Cnn1dDecoder(random_state=3, **FAST).fit(X, lab, R).predict(X, lab)
-    p2 = Cnn1dDecoder(random_state=4, **FAST).fit(X, lab, R).predict(X, lab)
+    p0 = Cnn1dDecoder(random_state=3, **FAST).fit(X, R, lab).predict(X, lab)
+    p1 = Cnn1dDecoder(random_state=3, **FAST).fit(X, R, lab).predict(X, lab)
+    p2 = Cnn1dDecoder(random_state=4, **FAST).fit(X, R, lab).predict(X, lab)
     np.testing.assert_array_equal(p0, p1)
     assert not np.allclose(p0, p2)
 
@@ -147,12 +326,12 @@ def test_fit_leaves_global_torch_state_alone() -> None:
     X, lab, R = _problem(10, 20)
     before = torch.are_deterministic_algorithms_enabled()
     rng_state = torch.get_rng_state()
-    Cnn1dDecoder(max_epochs=2).fit(X, lab, R)
+    Cnn1dDecoder(max_epochs=2).fit(X, R, lab)
     assert torch.are_deterministic_algorithms_enabled() == before
     assert torch.equal(torch.get_rng_state(), rng_state)
     torch.use_deterministic_algorithms(True)
     try:
-        Cnn1dDecoder(max_epochs=2).fit(X, lab, R)
+        Cnn1dDecoder(max_epochs=2).fit(X, R, lab)
         assert torch.are_deterministic_algorithms_enabled()
     finally:
         torch.use_deterministic_algorithms(before)
@@ -199,7 +378,7 @@ def test_augmentation_sees_only_the_training_part_and_never_predict(monkeypatch)
 
     monkeypatch.setattr(decoders, "augment_residuals", spy)
     dec = Cnn1dDecoder(max_epochs=6, patience=100, n_augment=2, val_fraction=0.2, random_state=0)
-    dec.fit(X, lab, R)
+    dec.fit(X, R, lab)
     n_fit_calls = len(calls)
     assert n_fit_calls == dec.n_epochs_ == 6                            # fresh copies every epoch
     seen: set[int] = set()
@@ -224,30 +403,32 @@ def test_bad_inputs_raise_clear_errors() -> None:
     Xn = X.copy()
     Xn[3, 1] = np.nan
     with pytest.raises(ValueError, match=r"NaN.*row\(s\) 3"):
-        dec.fit(Xn, lab, R)
-    with pytest.raises(ValueError, match=r"2-D.*\(10,\)"):
-        dec.fit(X[:, 0], lab, R)
-    with pytest.raises(ValueError, match=r"R must be .*\(10, L\).*\(9, 20\)"):
-        dec.fit(X, lab, R[:9])
+        dec.fit(Xn, R, lab)
+    with pytest.raises(ValueError, match=r"Expected 2D array, got 1D array"):
+        dec.fit(X[:, 0], R, lab)
+    with pytest.raises(ValueError, match=r"inconsistent numbers of samples: \[10, 9\]"):
+        dec.fit(X, R[:9], lab)
     with pytest.raises(ValueError, match="labels must be a 1-D array of length N = 10"):
-        dec.fit(X, lab[:8], R)
+        dec.fit(X, R, lab[:8])
     with pytest.raises(ValueError, match="non-negative"):
-        dec.fit(X, lab - 1, R)
-    with pytest.raises(ValueError, match="at least 5 training events"):
-        dec.fit(X[:4], lab[:4], R[:4])
+        dec.fit(X, R, lab - 1)
+    with pytest.raises(ValueError, match="needs at least 5 training events; got n_samples = 4"):
+        dec.fit(X[:4], R[:4], lab[:4])
     with pytest.raises(ValueError, match="loss must be one of"):
-        Cnn1dDecoder(loss="mae").fit(X, lab, R)
+        Cnn1dDecoder(loss="mae").fit(X, R, lab)
     with pytest.raises(NotFittedError):
         Cnn1dDecoder().predict(X, lab)
     with pytest.raises(NotFittedError):
         CentroidDecoder().predict(X, lab)
-    dec.fit(X, lab, R)
+    dec.fit(X, R, lab)
     with pytest.raises(ValueError, match=r"label\(s\) \[7\] were never seen"):
         dec.predict(X[:3], np.array([0, 7, 1]))
-    with pytest.raises(ValueError, match="fitted with 3"):
+    with pytest.raises(ValueError, match="X has 2 features, but Cnn1dDecoder is expecting 3"):
         dec.predict(X[:, :2], lab)
     with pytest.raises(ValueError, match=r"NaN.*row\(s\) 3"):
         dec.predict(Xn, lab)
+    with pytest.raises(ValueError, match="was R passed as labels"):      # the old fit(X, labels, R) order
+        dec.fit(X, lab, R)
 
 
 # ------------------------------------------------------------------------------------------ soft-DTW
@@ -285,7 +466,7 @@ def test_soft_dtw_is_differentiable() -> None:
 def test_soft_dtw_decoder_fits_a_tiny_set() -> None:
     X, lab, R = _problem(8, 20)
     dec = Cnn1dDecoder(loss="soft_dtw", n_augment=0, noise_std=0.0, val_fraction=0.0, max_epochs=80,
-                       batch_size=8, random_state=0).fit(X, lab, R)
+                       batch_size=8, random_state=0).fit(X, R, lab)
     train = [t for t, _ in dec.history_]
     assert train[-1] < 0.2 * train[0]
     mse = np.mean((dec.predict(X, lab) - R) ** 2)
@@ -297,7 +478,7 @@ def test_soft_dtw_decoder_fits_a_tiny_set() -> None:
 @pytest.mark.parametrize("dumps", [pickle.dumps, cloudpickle.dumps], ids=["pickle", "cloudpickle"])
 def test_pickle_round_trip_predicts_identically(dumps) -> None:
     X, lab, R = _problem(15, 20)
-    dec = Cnn1dDecoder(**FAST).fit(X, lab, R)
+    dec = Cnn1dDecoder(**FAST).fit(X, R, lab)
     back = pickle.loads(dumps(dec))
     np.testing.assert_array_equal(back.predict(X, lab), dec.predict(X, lab))
     assert back.get_params() == dec.get_params() and back.n_epochs_ == dec.n_epochs_

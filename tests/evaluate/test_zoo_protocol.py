@@ -1,0 +1,83 @@
+"""The protocol with any ProfilePredictor: same metric keys for all; the regression-to-the-mean effect."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+from copacc.data.profiles import descriptors
+from copacc.evaluate.metrics import PROFILE_METRICS
+from copacc.evaluate.protocol import run_protocol
+from tests.conftest import ROOT
+
+SHARED = {f"test/{s}/{m}" for s in ("all", "override") for m in PROFILE_METRICS}
+
+
+def _build(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    return instantiate(cfg.model), instantiate(cfg.protocol)
+
+
+@pytest.fixture(scope="module")
+def mean_run(default_es):
+    model, pcfg = _build(["model=mean"])
+    return run_protocol(default_es[0], model, pcfg, seed=0)
+
+
+@pytest.fixture(scope="module")
+def oracle_run(default_es):
+    model, pcfg = _build(["experiment=ablation/oracle_labels", "model/decoder=none", "model/k_selection=fixed",
+                          "model.k_selection.k=3"])
+    return run_protocol(default_es[0], model, pcfg, seed=0)
+
+
+def _peaks(A: np.ndarray, dur: np.ndarray) -> np.ndarray:
+    return np.array([descriptors(a, d)["peak_accel"] for a, d in zip(A, dur)])
+
+
+def test_regression_to_the_mean_is_measurable(mean_run, oracle_run) -> None:
+    """On the twin's distinct intents, the mean profile misses the peaks that the hybrid's true-cluster
+    centroids keep: larger peak-acceleration error, and no spread of predicted peaks at all."""
+    m, o = mean_run.metrics, oracle_run.metrics
+    assert m["test/all/peak_accel_err"] > 1.5 * o["test/all/peak_accel_err"]
+    assert m["test/override/peak_accel_err"] > o["test/override/peak_accel_err"]
+    dur = mean_run.test.durations_s
+    true_peaks = _peaks(mean_run.test_profiles["true"], dur)
+    assert np.ptp(_peaks(mean_run.test_profiles["prediction"], dur)) < 1e-9     # one profile for every event
+    assert np.std(_peaks(oracle_run.test_profiles["prediction"], dur)) > 0.5 * np.std(true_peaks)
+    # the same split: both saw the same test events
+    assert (mean_run.test.event == oracle_run.test.event).all()
+
+
+def test_every_model_logs_the_same_profile_metric_keys(mean_run, oracle_run) -> None:
+    shared_mean = {k for k in mean_run.metrics if k in SHARED}
+    assert shared_mean == SHARED
+    assert SHARED <= set(oracle_run.metrics)
+    assert not any("accuracy" in k or "centroid_" in k for k in mean_run.metrics)   # no classifier, no such keys
+    assert {"test/all/accuracy", "test/override/oracle_mse", "test/override/centroid_mse"} <= set(oracle_run.metrics)
+
+
+def test_oracle_labels_make_the_main_prediction_the_oracle_one(oracle_run) -> None:
+    m = oracle_run.metrics
+    for name in PROFILE_METRICS:
+        assert m[f"test/all/{name}"] == pytest.approx(m[f"test/all/oracle_{name}"])
+    # the true test cluster is the nearest training centroid, so with no decoder it never loses to ŷ
+    assert m["test/all/mse"] <= m["test/all/centroid_mse"] + 1e-12
+
+
+@pytest.mark.parametrize("name", ["ridge", "knn", "gmr"])
+def test_end_to_end_models_run_the_protocol_deterministically(default_es, name: str) -> None:
+    model, pcfg = _build([f"model={name}"])
+    a = run_protocol(default_es[0], model, pcfg, seed=1).metrics
+    b = run_protocol(default_es[0], model, pcfg, seed=1).metrics
+    assert a == b and SHARED <= set(a)
+    assert np.isfinite([a[k] for k in SHARED if "pearson" not in k]).all()
+
+
+def test_cluster_scope_all_is_ignored_with_a_warning_for_end_to_end_models(default_es, caplog) -> None:
+    model, pcfg = _build(["model=mean", "protocol.cluster_scope=all"])
+    res = run_protocol(default_es[0], model, pcfg, seed=0)
+    assert "no effect" in caplog.text and "test/all/mse" in res.metrics
