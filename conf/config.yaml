@@ -34,3 +34,7 @@ downstream: false  # also train the paper pipeline on the detected annotations a
 hydra:
   job:
     chdir: false
+  callbacks:
+    mlflow_sweep:                 # --multirun: one MLflow parent run per sweep, each job a child run
+      _target_: copacc.cli.callbacks.MlflowSweepCallback
+      apps: [train]

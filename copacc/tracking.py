@@ -64,7 +64,8 @@ if TYPE_CHECKING:
 __all__ = [
     "ENV_VAR", "MAX_PARAM_VALUE_LENGTH", "MAX_TAG_VALUE_LENGTH", "TRUNCATION_SUFFIX",
     "TAG_GIT_COMMIT", "TAG_VERSION", "TAG_FINGERPRINT", "TAG_FAMILY", "TAG_ERROR",
-    "store_dir", "artifacts_dir", "tracking_uri", "setup", "flatten", "start_run", "log_params",
+    "store_dir", "artifacts_dir", "tracking_uri", "setup", "flatten", "start_run", "create_run", "end_run",
+    "reopen_run", "child_runs", "runs_frame", "set_tags", "log_params",
     "log_metrics", "log_dir", "log_figure", "log_table", "standard_tags", "ProfilePredictorModel",
     "pip_requirements", "log_predictor", "load_predictor", "ui_command",
 ]
@@ -369,6 +370,52 @@ def start_run(experiment: str, run_name: str | None = None, tags: Mapping[str, A
         _end(run_id, "FINISHED")
 
 
+def create_run(experiment: str, run_name: str | None = None, tags: Mapping[str, Any] | None = None) -> str:
+    """Create a run that is *not* active in this process (a sweep's or a search's parent run).
+
+    Children in any process join it with ``start_run(..., parent_run_id=<id>)``; end it with
+    :func:`end_run`. Returns the run id.
+    """
+    exp_id = setup(experiment)
+    run = _client().create_run(exp_id, run_name=run_name, tags=_str_tags(tags))
+    return run.info.run_id
+
+
+def end_run(run_id: str, status: str = "FINISHED", tags: Mapping[str, Any] | None = None) -> None:
+    """Set ``tags`` on a run created by :func:`create_run` and end it with ``status``."""
+    client = _client()
+    for k, v in _str_tags(tags).items():
+        client.set_tag(run_id, k, v)
+    client.set_terminated(run_id, status)
+
+
+def reopen_run(run_id: str) -> None:
+    """Mark an ended run as RUNNING again (a resumed search reusing its parent run)."""
+    _client().update_run(run_id, status="RUNNING")
+
+
+def child_runs(experiment: str, parent_run_id: str) -> list[Any]:
+    """The runs of ``experiment`` whose parent is ``parent_run_id`` (MLflow ``Run`` objects)."""
+    exp_id = setup(experiment)
+    return _client().search_runs([exp_id], filter_string=f"tags.mlflow.parentRunId = '{parent_run_id}'",
+                                 max_results=10000)
+
+
+def runs_frame(experiment: str, parent_run_id: str | None = None) -> "pd.DataFrame":
+    """All runs of ``experiment`` (children of ``parent_run_id`` if given) as a table.
+
+    Columns as in ``mlflow.search_runs``: ``run_id``, ``status``, ``start_time``, ``metrics.<key>``,
+    ``params.<key>``, ``tags.<key>``. Empty frame if the experiment does not exist.
+    """
+    import pandas as pd
+    mlflow.set_tracking_uri(tracking_uri())
+    exp = MlflowClient(tracking_uri()).get_experiment_by_name(experiment)
+    if exp is None:
+        return pd.DataFrame()
+    flt = f"tags.mlflow.parentRunId = '{parent_run_id}'" if parent_run_id else ""
+    return mlflow.search_runs([exp.experiment_id], filter_string=flt, max_results=50000)
+
+
 def log_params(cfg: Mapping, run_id: str | None = None) -> None:
     """Log a (nested) configuration as params, flattened by :func:`flatten`.
 
@@ -463,7 +510,7 @@ def _git_commit() -> str:
     return out.stdout.strip() or "unknown"
 
 
-def standard_tags(dataset_fingerprint: str, family: str) -> dict[str, str]:
+def standard_tags(dataset_fingerprint: str | None, family: str) -> dict[str, str]:
     """The tags every copacc run carries.
 
     Parameters
@@ -488,8 +535,19 @@ def standard_tags(dataset_fingerprint: str, family: str) -> dict[str, str]:
     from copacc import __version__
 
     commit = _git_commit()
-    return {TAG_GIT_COMMIT: commit, "mlflow.source.git.commit": commit, TAG_VERSION: __version__,
+    tags = {TAG_GIT_COMMIT: commit, "mlflow.source.git.commit": commit, TAG_VERSION: __version__,
             TAG_FINGERPRINT: str(dataset_fingerprint), TAG_FAMILY: str(family)}
+    if dataset_fingerprint is None:   # not known yet: set later with set_tags
+        del tags[TAG_FINGERPRINT]
+    return tags
+
+
+def set_tags(tags: Mapping[str, Any], run_id: str | None = None) -> None:
+    """Set tags on a run (default: the active run)."""
+    rid = _run_id(run_id)
+    client = _client()
+    for k, v in _str_tags(tags).items():
+        client.set_tag(rid, k, v)
 
 
 # --------------------------------------------------------------------------------------------

@@ -21,8 +21,10 @@ from pathlib import Path
 import hydra
 import numpy as np
 from hydra.core.hydra_config import HydraConfig
+from hydra.types import RunMode
 from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
+from threadpoolctl import threadpool_limits
 
 __all__ = ["main", "run", "PAPER"]
 
@@ -47,21 +49,28 @@ def _truth_intents(ds: object, es: object) -> np.ndarray | None:
 
 def _figures(res: object, es: object, out: Path) -> list[Path]:
     from copacc import plots
-    paths = [plots.plot_cluster_profiles(res.train.profiles, res.train_labels, res.model.centroids_,
-                                         out / "cluster_profiles.png")]
+    model = res.model
+    paths = []
+    if hasattr(model, "centroids_") and len(res.train_labels):
+        paths.append(plots.plot_cluster_profiles(res.train.profiles, res.train_labels, model.centroids_,
+                                                 out / "cluster_profiles.png"))
     if res.silhouette:
-        thr = getattr(res.model.k_selection, "threshold", None)
-        paths.append(plots.plot_silhouette(res.silhouette, res.model.k_, out / "silhouette_vs_k.png", thr))
+        thr = getattr(model.k_selection, "threshold", None)
+        paths.append(plots.plot_silhouette(res.silhouette, model.k_, out / "silhouette_vs_k.png", thr))
     if res.shap_importance is not None:
         paths.append(plots.plot_shap_importance(res.shap_importance, out / "shap_importance.png"))
-    paths.append(plots.plot_confusion(res.confusion_cv, out / "confusion_cv.png", "confusion (5-fold CV, training part)"))
-    paths.append(plots.plot_confusion(res.confusion_test, out / "confusion_test.png", "confusion (20 % test part)"))
+    if res.confusion_cv.size:
+        paths.append(plots.plot_confusion(res.confusion_cv, out / "confusion_cv.png", "confusion (5-fold CV, training part)"))
+        paths.append(plots.plot_confusion(res.confusion_test, out / "confusion_test.png", "confusion (20 % test part)"))
     ovr = np.flatnonzero(res.test.mode == "override")[:4]
     if len(ovr):
         p = res.test_profiles
+        name = "centroid + decoder" if "centroid" in p else type(model).__name__
+        curves = {k: p[k][ovr] for k in ("centroid",) if k in p}
+        curves[name] = p["prediction"][ovr]
         titles = [f"{res.test.trip[i]} #{res.test.event[i]}" for i in ovr]
-        paths.append(plots.plot_reconstruction(p["true"][ovr], p["centroid"][ovr], p["hybrid"][ovr],
-                                               res.test.durations_s[ovr], titles, out / "reconstruction_overrides.png"))
+        paths.append(plots.plot_reconstruction(p["true"][ovr], curves, res.test.durations_s[ovr], titles,
+                                               out / "reconstruction_overrides.png"))
     if {"accepted_acc", "override"} <= set(es.mode):
         paths.append(plots.plot_context_analysis(es.contexts_frame(), es.mode, out / "context_analysis.png"))
     return paths
@@ -75,13 +84,15 @@ def _report(metrics: dict[str, float], run_id: str, ui: str, timings: dict[str, 
     if m.get("test/override/centroid_mse"):
         m["mse_ratio"] = m["test/override/mse"] / m["test/override/centroid_mse"]
     rows = [("K (number of clusters)", "train/all/k", "{:.0f}"),
-            ("RF accuracy, test part", "test/all/accuracy", "{:.2%}"),
-            ("RF macro F1, test part", "test/all/f1_macro", "{:.2%}"),
-            ("RF macro precision, test", "test/all/precision_macro", "{:.2%}"),
-            ("RF macro recall, test", "test/all/recall_macro", "{:.2%}"),
-            ("RF accuracy, 5-fold CV", "cv/train/accuracy", "{:.2%}"),
+            ("classifier accuracy, test part", "test/all/accuracy", "{:.2%}"),
+            ("classifier macro F1, test part", "test/all/f1_macro", "{:.2%}"),
+            ("classifier macro precision, test", "test/all/precision_macro", "{:.2%}"),
+            ("classifier macro recall, test", "test/all/recall_macro", "{:.2%}"),
+            ("classifier accuracy, 5-fold CV", "cv/train/accuracy", "{:.2%}"),
             ("MSE overrides, centroid only", "test/override/centroid_mse", "{:.4g}"),
-            ("MSE overrides, centroid + decoder", "test/override/mse", "{:.4g}"),
+            ("MSE overrides, the model (hybrid: centroid + decoder)", "test/override/mse", "{:.4g}"),
+            ("MSE overrides, oracle labels", "test/override/oracle_mse", "{:.4g}"),
+            ("peak-acceleration error overrides (m/s²)", "test/override/peak_accel_err", "{:.3f}"),
             ("MSE ratio decoder / centroid", "mse_ratio", "{:.3f}"),
             ("MAE overrides (m/s²)", "test/override/mae", "{:.4g}"),
             ("DTW overrides", "test/override/dtw", "{:.3g}"),
@@ -120,18 +131,16 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
     from copacc.cli.eventset import get_eventset
     from copacc.evaluate.protocol import run_protocol
 
+    from copacc.zoo.base import PackedInputs, needs_windows, pack_inputs
+
     timings: dict[str, float] = {}
-    t = time.perf_counter()
-    es, ds, es_dir = get_eventset(cfg, quiet=True)
-    timings["data"] = time.perf_counter() - t
-    model = instantiate(cfg.model)
-    pcfg = instantiate(cfg.protocol)
-    family = type(model).__name__
+    family = str(cfg.model._target_).rsplit(".", 1)[-1]
     tracking.setup(cfg.experiment_name)
-    tags = tracking.standard_tags(es.fingerprint, family)
-    tags.update({"cluster_scope": pcfg.cluster_scope, "protocol": "paper", "eventset": str(es_dir)})
+    tags = {**tracking.standard_tags(None, family), "protocol": "paper",
+            "cluster_scope": str(cfg.protocol.cluster_scope), **_choice_tags()}
     tags.update(extra_tags or {})
-    with tracking.start_run(cfg.experiment_name, run_name=run_name or f"{family}-seed{cfg.seed}", tags=tags,
+    # the run starts before anything can fail, so that a crashed job of a sweep is a FAILED run with its error
+    with tracking.start_run(cfg.experiment_name, run_name=run_name or _run_name(family, cfg), tags=tags,
                             parent_run_id=parent_run_id) as active:
         run_id = active.info.run_id
         tracking.log_params(OmegaConf.to_container(cfg, resolve=True))
@@ -139,7 +148,16 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
         if hydra_dir.is_dir():
             tracking.log_dir(hydra_dir, ".hydra")
         t = time.perf_counter()
-        res = run_protocol(es, model, pcfg, seed=int(cfg.seed), truth_intent=_truth_intents(ds, es))
+        es, ds, es_dir = get_eventset(cfg, quiet=True)
+        tracking.set_tags({tracking.TAG_FINGERPRINT: es.fingerprint, "eventset": str(es_dir)})
+        timings["data"] = time.perf_counter() - t
+        model = instantiate(cfg.model)
+        pcfg = instantiate(cfg.protocol)
+        t = time.perf_counter()
+        # one OpenMP thread: on small data, OpenMP fits (hist gradient boosting, xgboost) run several
+        # times slower with a thread per core on a busy 2-core machine; results do not depend on it
+        with threadpool_limits(limits=1, user_api="openmp"):
+            res = run_protocol(es, model, pcfg, seed=int(cfg.seed), truth_intent=_truth_intents(ds, es))
         timings["protocol"] = time.perf_counter() - t
         timings.update({k.replace("_s", ""): v for k, v in res.timings.items()})
         t = time.perf_counter()
@@ -151,9 +169,14 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
         if res.shap_importance is not None:
             tracking.log_table(res.shap_importance, "shap_importance")
         X_check = res.test.contexts
-        uri = tracking.log_predictor(res.model, name="model", input_example=X_check[:2])
-        reloaded = tracking.load_predictor(uri).predict(X_check)
-        same = bool(np.array_equal(np.asarray(reloaded, float), res.model.predict(X_check)))
+        if needs_windows(res.model):   # pyfunc takes one 2-D input: [contexts | windows flattened]
+            logged = PackedInputs(res.model, X_check.shape[1], res.test.windows.shape[1:])
+            X_in, direct = pack_inputs(X_check, res.test.windows), res.model.predict(X_check, windows=res.test.windows)
+        else:
+            logged, X_in, direct = res.model, X_check, res.model.predict(X_check)
+        uri = tracking.log_predictor(logged, name="model", input_example=X_in[:2])
+        reloaded = tracking.load_predictor(uri).predict(X_in)
+        same = bool(np.array_equal(np.asarray(reloaded, float), direct))
         tracking.log_metrics({"check/model_reload_identical": float(same)})
         if not same:
             raise RuntimeError("the logged model does not reproduce the in-memory predictions")
@@ -163,11 +186,39 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
     return dict(res.metrics)
 
 
+def _choice_tags() -> dict[str, str]:
+    """The Hydra group choices of this run (``model``, ``model/decoder``, ...) as tags, when under Hydra."""
+    if not HydraConfig.initialized():
+        return {}
+    hc = HydraConfig.get()
+    tags = {f"choice.{k}": str(v) for k, v in hc.runtime.choices.items()
+            if k.split("/")[0] in ("model", "experiment", "protocol", "hparams_search") and v is not None}
+    if hc.mode == RunMode.MULTIRUN:
+        tags["job_num"] = str(hc.job.num)
+        tags["job_overrides"] = " ".join(hc.overrides.task)
+    return tags
+
+
+def _run_name(family: str, cfg: DictConfig) -> str:
+    if HydraConfig.initialized() and HydraConfig.get().mode == RunMode.MULTIRUN:
+        return f"{family}-job{HydraConfig.get().job.num}-seed{cfg.seed}"
+    return f"{family}-seed{cfg.seed}"
+
+
 @hydra.main(version_base="1.3", config_path="../../conf", config_name="config")
 def main(cfg: DictConfig) -> float:
-    """Entry point (``copacc-train`` / ``python -m copacc.cli.train``)."""
+    """Entry point (``copacc-train`` / ``python -m copacc.cli.train``).
+
+    Under ``--multirun`` every job is a child of the sweep's parent MLflow run
+    (:mod:`copacc.cli.callbacks`); a job's error is raised to Hydra, which records it and runs the
+    other jobs. A single run exits with status 2 and the message on bad input.
+    """
+    hc = HydraConfig.get()
+    if hc.mode == RunMode.MULTIRUN:
+        from copacc.cli.callbacks import parent_run_id
+        return run(cfg, Path(hc.runtime.output_dir), parent_run_id=parent_run_id(hc.sweep.dir))
     try:
-        return run(cfg, Path(HydraConfig.get().runtime.output_dir))
+        return run(cfg, Path(hc.runtime.output_dir))
     except ValueError as err:
         _log.error("%s", err)
         sys.exit(2)
