@@ -59,3 +59,12 @@ def default_truth_events(default_ds: TwinDataset):
         r, _ = events_from_frame(sf, ann[ann["trip"] == trip], trips.loc[trip, "trip_type"], "d000", BuildConfig())
         rows += r
     return rows
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _one_openmp_thread():
+    """One OpenMP thread in the test process (as the train app does): on 2 busy cores, OpenMP fits of
+    tiny data (hist gradient boosting) are otherwise many times slower. Results do not depend on it."""
+    from threadpoolctl import threadpool_limits
+    with threadpool_limits(limits=1, user_api="openmp"):
+        yield

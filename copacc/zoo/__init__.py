@@ -1,14 +1,32 @@
-"""Interchangeable components of copacc: clusterers, K selectors, residual decoders, the hybrid pipeline.
+"""copacc's model zoo: clusterers, K selectors, classifiers, residual decoders and ProfilePredictors.
 
-Names are imported on first access, so ``import copacc.zoo.clustering`` does not import torch.
+:mod:`copacc.zoo.registry` lists every component with its slot, config name and tags. Names are
+imported on first access, so ``import copacc.zoo.clustering`` does not import torch, tslearn or sktime.
 """
 
 from importlib import import_module
 from typing import Any
 
-_WHERE = {"WardClusterer": "clustering", "SilhouetteStability": "k_selection", "BestSilhouette": "k_selection",
-          "FixedK": "k_selection", "CentroidDecoder": "decoders", "Cnn1dDecoder": "decoders",
-          "HybridProfilePredictor": "pipeline"}
+_WHERE = {
+    # clusterers
+    "WardClusterer": "clustering", "KMeansClusterer": "clustering", "GaussianMixtureClusterer": "clustering",
+    "TslearnKMeansClusterer": "ts_clustering", "KShapeClusterer": "ts_clustering", "SktimeClusterer": "ts_clustering",
+    # K selection
+    "SilhouetteStability": "k_selection", "BestSilhouette": "k_selection", "BicSelection": "k_selection",
+    "FixedK": "k_selection",
+    # classifiers
+    "ScaledLogisticRegression": "classifiers", "ScaledKNeighborsClassifier": "classifiers",
+    "WindowRocketClassifier": "classifiers",
+    # residual decoders
+    "CentroidDecoder": "basic_decoders", "RidgeDecoder": "basic_decoders", "KnnDecoder": "basic_decoders",
+    "MlpDecoder": "basic_decoders", "Cnn1dDecoder": "decoders",
+    # ProfilePredictors
+    "BaseProfilePredictor": "base", "HybridProfilePredictor": "pipeline", "MeanProfile": "end_to_end",
+    "RidgeProfile": "end_to_end", "KnnProfile": "end_to_end", "GprProfile": "end_to_end", "GmrProfile": "end_to_end",
+    "MlpProfile": "mlp_profile",
+    # registry
+    "REGISTRY": "registry", "components": "registry",
+}
 
 __all__ = list(_WHERE)
 

@@ -16,7 +16,7 @@
 A classifier that reads the raw pre-manoeuvre signals (``_copacc_input = "windows"``, e.g. the
 ROCKET-family classifier) gets the EventSet's context windows, passed as ``windows=`` (N, C, T) to
 ``fit`` and every predict method; the decoder always reads the 11 context features. ``predict_centroid``
-is the centroid-only baseline, ``predict_proba`` the classifier's cluster probabilities, and
+is the centroid-only baseline, ``predict_cluster_proba`` the classifier's cluster probabilities, and
 ``predict_with_labels`` evaluates with given (e.g. oracle) labels.
 
 Examples
@@ -166,7 +166,7 @@ class HybridProfilePredictor(BaseProfilePredictor):
         X, _ = check_inputs(X, n_features=self.n_features_in_, estimator=self)
         return np.asarray(self.classifier_.predict(self._clf_input(X, windows)), int)
 
-    def predict_proba(self, X: Any, windows: Any = None) -> np.ndarray:
+    def predict_cluster_proba(self, X: Any, windows: Any = None) -> np.ndarray:
         """Cluster probabilities (N, K)."""
         check_is_fitted(self, "classifier_")
         X, _ = check_inputs(X, n_features=self.n_features_in_, estimator=self)

@@ -68,7 +68,7 @@ def test_hybrid_predicts_centroid_plus_residual() -> None:
     p = _hybrid().fit(X, A)
     lab = p.predict_labels(X)
     np.testing.assert_allclose(p.predict(X), p.centroids_[lab])                  # the decoder adds zero
-    assert p.predict_proba(X).shape == (len(X), 3)
+    assert p.predict_cluster_proba(X).shape == (len(X), 3)
     assert (p.predict_labels(X) == p.labels_).mean() > 0.95
     clone(p)                                                                      # get_params-clean
 
