@@ -12,6 +12,12 @@ a maximum finder. On the default twin data the curve is highest at K = 2 (flying
 and flat from K = 3 on, and the rule returns 3, the twin's number of intents. On well-separated
 synthetic clusters whose silhouette *peaks* at the true K, the rule stops before the peak (a
 rising curve has a negative drop): :class:`BestSilhouette` is the maximum finder.
+:class:`BicSelection` takes the K with the lowest Bayesian information criterion of a likelihood
+clusterer (a Gaussian mixture by default); :class:`FixedK` fixes K.
+
+Every selector is a scikit-learn estimator: ``fit(A (N, L)) -> self`` sets ``k_``, ``scores_``
+(K -> score; empty for :class:`FixedK`) and ``n_features_in_``; ``select(A)`` is ``fit(A).k_``
+(what the pipeline calls). Silhouettes are Euclidean for every clusterer, also DTW / k-Shape ones.
 
 Examples
 --------
@@ -25,13 +31,17 @@ Examples
 
 from __future__ import annotations
 
+import numbers
+
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.metrics import silhouette_score
+from sklearn.utils.validation import validate_data
 
-from copacc.zoo.clustering import WardClusterer
+from copacc.zoo.clustering import GaussianMixtureClusterer, WardClusterer
 
-__all__ = ["SilhouetteStability", "BestSilhouette", "FixedK", "stability_rule", "silhouette_curve"]
+__all__ = ["KSelector", "SilhouetteStability", "BestSilhouette", "BicSelection", "FixedK", "stability_rule",
+           "silhouette_curve", "k_range"]
 
 
 def stability_rule(scores: dict[int, float], threshold: float, absolute: bool = False) -> int:
@@ -44,23 +54,68 @@ def stability_rule(scores: dict[int, float], threshold: float, absolute: bool = 
     return ks[-1]
 
 
+def k_range(n: int, k_min: int, k_max: int) -> range:
+    """The Ks evaluated for N profiles: ``[k_min, min(k_max, N - 1)]``; clear errors if empty.
+
+    Examples
+    --------
+    >>> list(k_range(5, 2, 8))
+    [2, 3, 4]
+    """
+    ok = all(isinstance(k, numbers.Integral) and not isinstance(k, bool) for k in (k_min, k_max))
+    if not ok or k_min < 2 or k_max <= k_min:
+        raise ValueError(f"k_selection: need integers 2 <= k_min < k_max, got k_min={k_min!r}, k_max={k_max!r}")
+    k_hi = min(k_max, n - 1)
+    if k_hi < k_min:
+        raise ValueError(f"k_selection: {n} profiles (n_samples = {n}) are too few for K in [{k_min}, {k_max}]")
+    return range(k_min, k_hi + 1)
+
+
 def silhouette_curve(A: np.ndarray, k_min: int, k_max: int, clusterer: object | None = None) -> dict[int, float]:
-    """Silhouette score of the clustering for each K in [k_min, min(k_max, N - 1)]."""
+    """Silhouette score of the clustering for each K in [k_min, min(k_max, N - 1)].
+
+    The clusterer (default :class:`WardClusterer`) is cloned with ``n_clusters=K``; the silhouette
+    is always the Euclidean one on the profiles, whatever distance the clusterer uses (DTW, k-Shape).
+    A clustering with a single non-empty cluster scores -1.
+
+    Examples
+    --------
+    >>> A = np.repeat([[0.0, 0.0], [5.0, 5.0]], 3, axis=0) + np.arange(6)[:, None] * 0.01
+    >>> {k: round(v, 2) for k, v in silhouette_curve(A, 2, 3).items()}
+    {2: 1.0, 3: 0.58}
+    """
     A = np.asarray(A, float)
-    if k_min < 2 or k_max <= k_min:
-        raise ValueError(f"k_selection: need 2 <= k_min < k_max, got k_min={k_min}, k_max={k_max}")
-    k_hi = min(k_max, len(A) - 1)
-    if k_hi <= k_min:
-        raise ValueError(f"k_selection: {len(A)} profiles are too few for K in [{k_min}, {k_max}]")
     base = clusterer if clusterer is not None else WardClusterer()
     out = {}
-    for k in range(k_min, k_hi + 1):
+    for k in k_range(len(A), k_min, k_max):
         lab = clone(base).set_params(n_clusters=k).fit(A).labels_
         out[k] = float(silhouette_score(A, lab)) if len(np.unique(lab)) > 1 else -1.0
     return out
 
 
-class SilhouetteStability(BaseEstimator):
+class KSelector(BaseEstimator):
+    """Base class of the K selectors: owns ``fit`` (validation, ``n_features_in_``) and ``select``.
+
+    Subclasses write ``_fit(A) -> (scores, K)`` on a validated float array ``A`` (N, L).
+    """
+
+    def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:   # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def fit(self, A: np.ndarray, y: None = None) -> "KSelector":
+        """Choose K for profiles ``A`` (N, L): sets ``k_``, ``scores_`` (K -> score), ``n_features_in_``."""
+        A = validate_data(self, A, dtype=np.float64)
+        scores, k = self._fit(A)
+        self.scores_ = scores
+        self.k_ = int(k)
+        return self
+
+    def select(self, A: np.ndarray) -> int:
+        """Return K for profiles ``A`` (N, L) (= ``fit(A).k_``)."""
+        return self.fit(A).k_
+
+
+class SilhouetteStability(KSelector):
     """The paper's silhouette-stability rule (see module docstring).
 
     Parameters
@@ -73,6 +128,14 @@ class SilhouetteStability(BaseEstimator):
         Use ``|s(K) - s(K+1)|`` instead of the signed drop.
     clusterer : estimator, optional
         Clusterer whose ``n_clusters`` is varied (default :class:`WardClusterer`).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> A = np.repeat(np.eye(3) * 3, 10, axis=0) + 0.1 * rng.standard_normal((30, 3))
+    >>> s = SilhouetteStability(k_max=5).fit(A)
+    >>> s.k_, sorted(s.scores_)
+    (2, [2, 3, 4, 5])
     """
 
     def __init__(self, k_min: int = 2, k_max: int = 8, threshold: float = 0.05, absolute: bool = False,
@@ -83,36 +146,111 @@ class SilhouetteStability(BaseEstimator):
         self.absolute = absolute
         self.clusterer = clusterer
 
-    def select(self, A: np.ndarray) -> int:
-        """Return K for profiles ``A`` (N, L); the scores are kept in ``scores_`` (K -> silhouette)."""
-        self.scores_ = silhouette_curve(A, self.k_min, self.k_max, self.clusterer)
-        self.k_ = stability_rule(self.scores_, self.threshold, self.absolute)
-        return self.k_
+    def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:
+        scores = silhouette_curve(A, self.k_min, self.k_max, self.clusterer)
+        return scores, stability_rule(scores, self.threshold, self.absolute)
 
 
-class BestSilhouette(BaseEstimator):
-    """K with the highest silhouette score in [k_min, k_max]."""
+class BestSilhouette(KSelector):
+    """K with the highest silhouette score in [k_min, k_max] (ties: the smaller K).
+
+    Parameters
+    ----------
+    k_min, k_max : int
+        Range of K evaluated (inclusive).
+    clusterer : estimator, optional
+        Clusterer whose ``n_clusters`` is varied (default :class:`WardClusterer`).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> A = np.repeat(np.eye(3) * 3, 10, axis=0) + 0.1 * rng.standard_normal((30, 3))
+    >>> BestSilhouette(k_max=5).select(A)
+    3
+    """
 
     def __init__(self, k_min: int = 2, k_max: int = 8, clusterer: object | None = None) -> None:
         self.k_min = k_min
         self.k_max = k_max
         self.clusterer = clusterer
 
-    def select(self, A: np.ndarray) -> int:
-        self.scores_ = silhouette_curve(A, self.k_min, self.k_max, self.clusterer)
-        self.k_ = max(self.scores_, key=lambda k: (self.scores_[k], -k))
-        return self.k_
+    def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:
+        scores = silhouette_curve(A, self.k_min, self.k_max, self.clusterer)
+        return scores, max(scores, key=lambda k: (scores[k], -k))
 
 
-class FixedK(BaseEstimator):
-    """A fixed number of clusters."""
+class BicSelection(KSelector):
+    """K with the lowest BIC of a likelihood clusterer (default :class:`GaussianMixtureClusterer`).
+
+    The clusterer is cloned with ``n_clusters=K`` for each K in [k_min, min(k_max, N - 1)] and
+    fitted; it must set ``bic_`` (lower is better). ``scores_`` = {K: BIC}; ties go to the smaller K.
+    With few profiles per cluster, full covariances can overfit (a split cluster's likelihood grows
+    faster than the penalty): on 3 blobs of 15 points the default picks 4, with 30 points 3; a
+    ``covariance_type="diag"`` mixture is the more robust choice for small N.
+
+    Parameters
+    ----------
+    k_min, k_max : int
+        Range of K evaluated (inclusive).
+    clusterer : estimator, optional
+        Clusterer with a ``bic_`` attribute after ``fit`` (default ``GaussianMixtureClusterer()``).
+    random_state : int or None
+        If not None, set on the clusterer's clones (when they have a ``random_state``): the seed of
+        the default mixture's EM initialisations. None keeps the clusterer's own (the default
+        mixture's is None: not reproducible).
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> A = np.repeat(np.eye(3) * 3, 30, axis=0) + 0.1 * rng.standard_normal((90, 3))
+    >>> BicSelection(k_max=4, random_state=0).select(A)
+    3
+    """
+
+    needs_bic = True   # the pipeline (``selector_for``) hands it only clusterers with a ``bic``
+
+    def __init__(self, k_min: int = 2, k_max: int = 8, clusterer: object | None = None,
+                 random_state: int | None = None) -> None:
+        self.k_min = k_min
+        self.k_max = k_max
+        self.clusterer = clusterer
+        self.random_state = random_state
+
+    def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:
+        base = self.clusterer if self.clusterer is not None else GaussianMixtureClusterer()
+        base = clone(base)
+        if self.random_state is not None and "random_state" in base.get_params(deep=False):
+            base.set_params(random_state=self.random_state)
+        scores = {}
+        for k in k_range(len(A), self.k_min, self.k_max):
+            c = clone(base).set_params(n_clusters=k).fit(A)
+            if not hasattr(c, "bic_"):
+                raise ValueError(f"BicSelection: the clusterer {type(base).__name__} sets no bic_ after fit; BIC "
+                                 f"selection needs a likelihood model such as GaussianMixtureClusterer")
+            scores[k] = float(c.bic_)
+        return scores, min(scores, key=lambda k: (scores[k], k))
+
+
+class FixedK(KSelector):
+    """A fixed number of clusters (``scores_`` is empty).
+
+    Parameters
+    ----------
+    k : int
+        K; must satisfy 2 <= k <= N at fit time.
+
+    Examples
+    --------
+    >>> FixedK(3).select(np.zeros((10, 4)))
+    3
+    """
 
     def __init__(self, k: int = 3) -> None:
         self.k = k
 
-    def select(self, A: np.ndarray) -> int:
-        if not 2 <= self.k <= len(A):
-            raise ValueError(f"k_selection.k = {self.k} is invalid: expected 2 <= k <= number of profiles ({len(A)})")
-        self.k_ = self.k
-        self.scores_ = {}
-        return self.k
+    def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:
+        n = len(A)
+        if not isinstance(self.k, numbers.Integral) or isinstance(self.k, bool) or not 2 <= self.k <= n:
+            raise ValueError(f"k_selection.k = {self.k!r} is invalid: expected an integer with 2 <= k <= number of "
+                             f"profiles (n_samples = {n})")
+        return {}, self.k

@@ -26,6 +26,10 @@ EXPECTED_FAILURES: dict[str, dict[str, str]] = {
         "check_sample_weight_equivalence_on_dense_data": _RF_SW,
         "check_sample_weight_equivalence_on_sparse_data": _RF_SW,
     },
+    "clusterer/kshape": {
+        "check_clustering": "k-Shape clusters by shape (z-normalised series); the check's blobs differ in "
+                            "position only, which k-Shape by design cannot separate",
+    },
     "classifier/xgboost": {
         "check_estimators_overwrite_params": _XGB + "fit sets `objective` from the number of classes",
         "check_dont_overwrite_parameters": _XGB + "fit sets public attributes",

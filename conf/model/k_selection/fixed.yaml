@@ -1,2 +1,3 @@
+# A fixed number of clusters K (no selection)
 _target_: copacc.zoo.k_selection.FixedK
 k: 3

@@ -1,0 +1,5 @@
+# K with the highest (Euclidean) silhouette score over [k_min, k_max]
+_target_: copacc.zoo.k_selection.BestSilhouette
+k_min: 2
+k_max: 8
+clusterer: null          # null: Ward; the silhouette curve varies n_clusters of this clusterer

@@ -1,0 +1,6 @@
+# K with the lowest BIC of a likelihood clusterer over [k_min, k_max]
+_target_: copacc.zoo.k_selection.BicSelection
+k_min: 2
+k_max: 8
+clusterer: null          # null: GaussianMixtureClusterer(); must set bic_
+random_state: ${seed}    # seed of the clusterer's EM initialisations

@@ -1,0 +1,122 @@
+"""The zoo registry agrees with the config files; every component and experiment file composes and
+instantiates; every component fits and predicts inside a pipeline on a small EventSet."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+
+from copacc.zoo.registry import REGISTRY, Component, components, config_path, get
+from tests.conftest import ROOT
+
+CONF = ROOT / "conf"
+
+
+def _compose(overrides: list[str]):
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        return compose(config_name="config", overrides=overrides)
+
+
+def _override(c: Component) -> list[str]:
+    return [f"model={c.name}"] if c.slot == "predictor" else ["model=hybrid", f"model/{c.slot}={c.name}"]
+
+
+def test_registry_matches_the_config_files() -> None:
+    on_disk = {("predictor", p.stem) for p in (CONF / "model").glob("*.yaml")}
+    on_disk |= {(p.parent.name, p.stem) for p in (CONF / "model").glob("*/*.yaml")}
+    assert on_disk == {(c.slot, c.name) for c in REGISTRY}
+    for c in REGISTRY:
+        target = yaml.safe_load((CONF / config_path(c)).read_text())["_target_"]
+        assert target == c.target, c.id
+    assert len({c.id for c in REGISTRY}) == len(REGISTRY)
+
+
+def test_registry_queries() -> None:
+    assert {c.name for c in components("clusterer", paper=True)} == {"ward"}
+    assert {c.name for c in components("classifier", input="windows")} == {"minirocket"}
+    assert {c.name for c in components(iterative=True)} >= {"cnn1d", "mlp"}
+    with pytest.raises(KeyError, match="registered"):
+        get("decoder", "nope")
+    with pytest.raises(ValueError, match="slot"):
+        components("nope")
+
+
+@pytest.mark.parametrize("c", REGISTRY, ids=lambda c: c.id)
+def test_config_instantiates_to_the_registered_class(c: Component) -> None:
+    cfg = _compose(_override(c) + ["seed=3"])
+    model = instantiate(cfg.model)
+    obj = model if c.slot == "predictor" else getattr(model, c.slot)
+    assert isinstance(obj, c.cls)
+    if "random_state" in obj.get_params(deep=False):
+        assert obj.get_params()["random_state"] == 3          # randomness follows the root seed
+
+
+EXPERIMENTS = sorted(str(p.relative_to(CONF / "experiment").with_suffix("")) for p in
+                     (CONF / "experiment").rglob("*.yaml") if p.parent.name != "best")
+
+
+@pytest.mark.parametrize("name", EXPERIMENTS)
+def test_experiment_file_composes_and_only_overrides(name: str) -> None:
+    cfg = _compose([f"experiment={name}"])
+    instantiate(cfg.model)
+    instantiate(cfg.protocol)
+    text = (CONF / "experiment" / f"{name}.yaml").read_text()
+    assert text.startswith("# @package _global_") and "_target_" not in text   # override-only
+
+
+def test_experiment_swaps_reach_the_model() -> None:
+    from copacc.zoo.basic_decoders import CentroidDecoder
+    from copacc.zoo.end_to_end import GprProfile
+    assert isinstance(instantiate(_compose(["experiment=ablation/no_decoder"]).model).decoder, CentroidDecoder)
+    assert isinstance(instantiate(_compose(["experiment=baseline/gpr"]).model), GprProfile)
+    assert instantiate(_compose(["experiment=ablation/fixed_k4"]).model).k_selection.k == 4
+    assert instantiate(_compose(["experiment=ablation/oracle_labels"]).protocol).test_labels == "oracle"
+
+
+# --- smoke test: every component fits and predicts on a small EventSet -------------------------
+@pytest.fixture(scope="module")
+def small_es(default_es):
+    es, _ = default_es
+    keep = np.flatnonzero(np.isin(es.mode, ["manual", "override"]))[:60]
+    return es.subset(keep)
+
+
+def _pipeline_with(c: Component):
+    from sklearn.ensemble import RandomForestClassifier
+
+    from copacc.zoo.basic_decoders import CentroidDecoder
+    from copacc.zoo.clustering import WardClusterer
+    from copacc.zoo.k_selection import FixedK
+    from copacc.zoo.pipeline import HybridProfilePredictor
+    parts = {"clusterer": WardClusterer(), "k_selection": FixedK(3),
+             "classifier": RandomForestClassifier(n_estimators=20, random_state=0), "decoder": CentroidDecoder()}
+    parts[c.slot] = c.build()
+    return HybridProfilePredictor(**parts)
+
+
+@pytest.mark.parametrize("c", [c for c in REGISTRY if c.tags["cost"] == "fast"], ids=lambda c: c.id)
+def test_component_fits_and_predicts_on_events(c: Component, small_es) -> None:
+    _smoke(c, small_es)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("c", [c for c in REGISTRY if c.tags["cost"] == "slow"], ids=lambda c: c.id)
+def test_slow_component_fits_and_predicts_on_events(c: Component, small_es) -> None:
+    _smoke(c, small_es)
+
+
+def _smoke(c: Component, es) -> None:
+    from copacc.zoo.base import needs_windows
+    model = c.build() if c.slot == "predictor" else _pipeline_with(c)
+    kw = {"windows": es.windows} if needs_windows(model) else {}
+    model.fit(es.contexts, es.profiles, **kw)
+    out = model.predict(es.contexts[:7], **({"windows": es.windows[:7]} if kw else {}))
+    assert out.shape == (7, es.profiles.shape[1]) and np.isfinite(out).all()
+    # predictions stay in a physically plausible range of the training profiles
+    lo, hi = es.profiles.min(), es.profiles.max()
+    assert (out > lo - 2.0).all() and (out < hi + 2.0).all()
