@@ -4,7 +4,9 @@ Configured in ``conf/config.yaml`` (``hydra.callbacks.mlflow_sweep``) and active
 named in ``apps`` (the training app). At the start of a sweep it creates the parent run in the
 sweep's experiment and writes its id to ``<sweep dir>/mlflow_parent_run_id``; every job — in this
 process (basic launcher) or in a worker process (joblib launcher) — reads that file and logs its
-run as a child (:func:`parent_run_id`). At the end the parent gets the tags ``n_jobs``,
+run as a child (:func:`parent_run_id`), in the parent's experiment — the sweep's
+``experiment_name``, also when the swept experiment files name others — so that the MLflow UI
+groups them. At the end the parent gets the tags ``n_jobs``,
 ``n_failed`` and ``failed_jobs`` (job numbers of children that ended FAILED) and ends FINISHED; a
 crashed job is a FAILED child with its error, and the other jobs run on.
 
@@ -31,10 +33,13 @@ _log = logging.getLogger(__name__)
 PARENT_FILE = "mlflow_parent_run_id"
 
 
-def parent_run_id(sweep_dir: str | Path) -> str | None:
-    """The parent run id written for the sweep in ``sweep_dir``, or None (not a tracked sweep)."""
+def parent_run_id(sweep_dir: str | Path) -> tuple[str, str] | None:
+    """``(run id, experiment)`` of the parent run written for the sweep in ``sweep_dir``, or None."""
     f = Path(sweep_dir) / PARENT_FILE
-    return f.read_text().strip() if f.is_file() else None
+    if not f.is_file():
+        return None
+    run_id, _, experiment = f.read_text().strip().partition("\n")
+    return run_id, experiment
 
 
 class MlflowSweepCallback(Callback):
@@ -66,7 +71,7 @@ class MlflowSweepCallback(Callback):
                                            tags={"sweep": "multirun", "sweep_dir": str(sweep_dir),
                                                  "sweep_overrides": overrides,
                                                  "launcher": str(config.hydra.launcher._target_).rsplit(".", 1)[-1]})
-        (sweep_dir / PARENT_FILE).write_text(self._run_id)
+        (sweep_dir / PARENT_FILE).write_text(f"{self._run_id}\n{self._experiment}\n")
         # Hydra's sweeper raises at the end of a sweep with a failed job, before on_multirun_end:
         # the summary then runs at interpreter exit
         atexit.register(self._finish)

@@ -216,7 +216,12 @@ def main(cfg: DictConfig) -> float:
     hc = HydraConfig.get()
     if hc.mode == RunMode.MULTIRUN:
         from copacc.cli.callbacks import parent_run_id
-        return run(cfg, Path(hc.runtime.output_dir), parent_run_id=parent_run_id(hc.sweep.dir))
+        parent = parent_run_id(hc.sweep.dir)
+        if parent is not None and parent[1] != cfg.experiment_name:
+            _log.info("sweep: logging to the sweep's MLflow experiment %r (this job's config names %r)",
+                      parent[1], cfg.experiment_name)
+            cfg.experiment_name = parent[1]
+        return run(cfg, Path(hc.runtime.output_dir), parent_run_id=None if parent is None else parent[0])
     try:
         return run(cfg, Path(hc.runtime.output_dir))
     except ValueError as err:

@@ -22,19 +22,20 @@ HYBRID_ONLY = ("/accuracy", "/precision_macro", "/recall_macro", "/f1_macro", "c
                "/k", "silhouette_k", "ari_intent")
 
 
-def _sweep(tmp, *args: str, timeout: int = 900):
+def _sweep(tmp, *args: str, timeout: int = 900, experiment: str | None = "sweep"):
     env = {**os.environ, "COPACC_MLRUNS": str(tmp / "mlruns"), "COLUMNS": "160"}
+    name = [f"experiment_name={experiment}"] if experiment else []
     cmd = [sys.executable, "-m", "copacc.cli.train", "--multirun", f"cache_dir={tmp}/cache",
-           f"hydra.sweep.dir={tmp}/sweep", "experiment_name=sweep", *DATA, *args]
+           f"hydra.sweep.dir={tmp}/sweep", *name, *DATA, *args]
     return subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env, timeout=timeout)
 
 
-def _runs(tmp, monkeypatch):
+def _runs(tmp, monkeypatch, experiment: str = "sweep"):
     monkeypatch.setenv("COPACC_MLRUNS", str(tmp / "mlruns"))
     from mlflow.tracking import MlflowClient
 
     from copacc import tracking
-    exp_id = tracking.setup("sweep")
+    exp_id = tracking.setup(experiment)
     return MlflowClient(tracking.tracking_uri()).search_runs([exp_id], max_results=1000)
 
 
@@ -43,8 +44,10 @@ def _shared_keys(metrics: dict) -> set[str]:
 
 
 def test_sweep_with_a_crashed_job(tmp_path, monkeypatch) -> None:
-    r = _sweep(tmp_path, "model=mean,knn", "protocol.n_folds=1,5")
-    runs = _runs(tmp_path, monkeypatch)
+    # experiment files name their own MLflow experiment ("baseline"); a sweep keeps its jobs in the
+    # sweep's experiment (here the root default) so the UI groups them under the parent
+    r = _sweep(tmp_path, "experiment=baseline/mean,baseline/knn", "protocol.n_folds=1,5", experiment=None)
+    runs = _runs(tmp_path, monkeypatch, "default")
     parents = [x for x in runs if "mlflow.parentRunId" not in x.data.tags]
     children = [x for x in runs if "mlflow.parentRunId" in x.data.tags]
     assert len(parents) == 1 and len(children) == 4, r.stderr[-3000:]
