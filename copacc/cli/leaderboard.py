@@ -10,14 +10,16 @@ Runs are grouped by their *configuration without the seed* (the Hydra choices ``
 the job's overrides other than ``seed=``), each metric is averaged over the group's seeds
 (mean ± SD, n), and groups are sorted by the first metric (lower is better for errors, higher for
 Pearson r and accuracy). Only FINISHED runs count; FAILED ones are listed below the table.
-Groups trained on different data (tag ``dataset_fingerprint``) are refused — numbers on different
-data are not comparable. Writes ``leaderboard.csv``, ``leaderboard.md`` and ``leaderboard.png``
+Runs of the same seed evaluated on different data sets (tag ``dataset_fingerprint``; each seed is
+its own twin data set) are refused — their numbers are not comparable. A configuration with fewer
+runs than the others (failed seeds) is marked ``(!)`` after its n. Writes ``leaderboard.csv``, ``leaderboard.md`` and ``leaderboard.png``
 (the first metric per group with the seeds as dots) to ``--out``.
 
 Examples
 --------
 >>> import pandas as pd
->>> runs = pd.DataFrame({"status": ["FINISHED"] * 4, "tags.dataset_fingerprint": ["f"] * 4,
+>>> runs = pd.DataFrame({"status": ["FINISHED"] * 4, "tags.dataset_fingerprint": ["f0", "f1"] * 2,
+...                      "params.seed": ["0", "1"] * 2,
 ...                      "tags.job_overrides": ["model=a seed=0", "model=a seed=1", "model=b seed=0", "model=b seed=1"],
 ...                      "metrics.test/all/mse": [1.0, 3.0, 0.5, 0.7]})
 >>> board(runs, ["test/all/mse"])[["config", "test/all/mse mean", "n"]].values.tolist()
@@ -56,16 +58,29 @@ def config_key(row: pd.Series) -> str:
     return " ".join(f"{k}={v}" for k, v in sorted(choices.items())) or str(row.get("tags.family", "?"))
 
 
+def _distinct(keys: pd.Series) -> pd.Series:
+    """Drop the overrides every run shares (e.g. ``experiment_name=...``): the rest tells them apart."""
+    toks = [set(k.split()) for k in keys]
+    common = set.intersection(*toks) if toks else set()
+    if all(t == common for t in toks):
+        return keys
+    return pd.Series([" ".join(p for p in k.split() if p not in common) for k in keys], index=keys.index)
+
+
 def board(runs: pd.DataFrame, metrics: list[str]) -> pd.DataFrame:
     """One row per configuration: mean, SD and n over its FINISHED runs, sorted by ``metrics[0]``."""
     ok = runs[runs["status"] == "FINISHED"].copy()
     if ok.empty:
         raise ValueError("no FINISHED run to compare")
-    fps = ok.get("tags.dataset_fingerprint", pd.Series(["?"] * len(ok))).dropna().unique()
-    if len(fps) > 1:
-        raise ValueError(f"the runs were trained on {len(fps)} different data sets (dataset_fingerprint "
-                         f"{sorted(fps)}); compare runs on the same data — pick one sweep (--parent)")
-    ok["config"] = ok.apply(config_key, axis=1)
+    ok["config"] = _distinct(ok.apply(config_key, axis=1))
+    if "tags.dataset_fingerprint" in ok:
+        # runs of the same seed must have seen the same data set (each seed is its own twin data set)
+        seed = ok["params.seed"] if "params.seed" in ok else pd.Series("?", index=ok.index)
+        per_seed = ok.groupby(seed)["tags.dataset_fingerprint"].nunique()
+        if (per_seed > 1).any():
+            raise ValueError("runs with the same seed were evaluated on different data sets (tag "
+                             f"dataset_fingerprint differs for seed(s) {per_seed[per_seed > 1].index.tolist()}); "
+                             "compare runs on the same data — pick one sweep (--parent)")
     rows = []
     for cfg, g in ok.groupby("config", sort=False):
         r: dict[str, object] = {"config": cfg, "n": len(g)}
@@ -75,6 +90,7 @@ def board(runs: pd.DataFrame, metrics: list[str]) -> pd.DataFrame:
             r[f"{m} sd"] = float(v.std(ddof=1)) if len(v) > 1 else np.nan
         rows.append(r)
     out = pd.DataFrame(rows)
+    out["complete"] = out["n"] == out["n"].max()     # False: some of its runs failed (listed by main)
     first = f"{metrics[0]} mean"
     asc = not any(h in metrics[0] for h in _HIGHER_IS_BETTER)
     return out.sort_values(first, ascending=asc, na_position="last", ignore_index=True)
@@ -88,7 +104,8 @@ def _markdown(tab: pd.DataFrame, metrics: list[str]) -> str:
         for m in metrics:
             mu, sd = r[f"{m} mean"], r[f"{m} sd"]
             cells.append("–" if pd.isna(mu) else (f"{mu:.4g}" if pd.isna(sd) else f"{mu:.4g} ± {sd:.2g}"))
-        lines.append(f"| {r['config']} | {r['n']} | " + " | ".join(cells) + " |")
+        n = f"{r['n']}" if r["complete"] else f"{r['n']} (!)"
+        lines.append(f"| {r['config']} | {n} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
@@ -97,7 +114,7 @@ def _figure(runs: pd.DataFrame, tab: pd.DataFrame, metric: str, path: Path) -> P
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     ok = runs[runs["status"] == "FINISHED"].copy()
-    ok["config"] = ok.apply(config_key, axis=1)
+    ok["config"] = _distinct(ok.apply(config_key, axis=1))
     fig, ax = plt.subplots(figsize=(7, 0.45 * len(tab) + 1.2))
     for i, cfg in enumerate(tab["config"]):
         v = ok.loc[ok["config"] == cfg, f"metrics.{metric}"].astype(float)
@@ -150,7 +167,7 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
     print(md)
     failed = runs[runs["status"] == "FAILED"]
     for _, r in failed.iterrows():
-        print(f"FAILED: {config_key(r)} seed? — {r.get('tags.error', '')}")
+        print(f"FAILED: {config_key(r)} — {r.get('tags.error', '')}")
     print(f"\nwritten: {args.out}/leaderboard.{{csv,md,png}}")
     return tab
 
