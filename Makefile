@@ -31,6 +31,7 @@ test-all: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) benchmarks/bench_twin.py
+	$(PY) benchmarks/bench_zoo.py
 
 bench-fleet: $(STAMP)
 	$(PY) benchmarks/bench_twin.py --fleet

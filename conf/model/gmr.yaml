@@ -1,5 +1,5 @@
-# End-to-end Gaussian mixture regression, E[profile | context] of a joint GMM (Lefevre 2016) (copacc.zoo.end_to_end.GmrProfile)
-_target_: copacc.zoo.end_to_end.GmrProfile
+# End-to-end Gaussian mixture regression, E[profile | context] of a joint GMM (Lefevre 2016) (copacc.zoo.probabilistic.GmrProfile)
+_target_: copacc.zoo.probabilistic.GmrProfile
 n_components: 3          # mixture components (local linear regimes); clipped to N
 n_pca: 5                 # PCA scores that represent a profile; clipped to min(N, L)
 covariance_type: full    # full | tied | diag | spherical

@@ -22,7 +22,8 @@ _WHERE = {
     "MlpDecoder": "basic_decoders", "Cnn1dDecoder": "decoders",
     # ProfilePredictors
     "BaseProfilePredictor": "base", "HybridProfilePredictor": "pipeline", "MeanProfile": "end_to_end",
-    "RidgeProfile": "end_to_end", "KnnProfile": "end_to_end", "GprProfile": "end_to_end", "GmrProfile": "end_to_end",
+    "RidgeProfile": "end_to_end", "KnnProfile": "end_to_end", "GprProfile": "probabilistic",
+    "GmrProfile": "probabilistic",
     "MlpProfile": "mlp_profile",
     # registry
     "REGISTRY": "registry", "components": "registry",

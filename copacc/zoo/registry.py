@@ -143,8 +143,8 @@ REGISTRY: tuple[Component, ...] = (
     _c("mean", "predictor", _Z + "end_to_end.MeanProfile"),
     _c("ridge", "predictor", _Z + "end_to_end.RidgeProfile"),
     _c("knn", "predictor", _Z + "end_to_end.KnnProfile"),
-    _c("gpr", "predictor", _Z + "end_to_end.GprProfile", {"n_components": 3, "random_state": 0}, cost="slow"),
-    _c("gmr", "predictor", _Z + "end_to_end.GmrProfile", {"n_components": 2, "random_state": 0}),
+    _c("gpr", "predictor", _Z + "probabilistic.GprProfile", {"n_components": 3, "random_state": 0}, cost="slow"),
+    _c("gmr", "predictor", _Z + "probabilistic.GmrProfile", {"n_components": 2, "random_state": 0}),
     _c("mlp", "predictor", _Z + "mlp_profile.MlpProfile", {"max_epochs": 100, "random_state": 0},
        iterative=True, requires="torch", cost="slow"),
 )

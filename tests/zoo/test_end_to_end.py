@@ -15,9 +15,10 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from sklearn.base import clone
 
-from copacc.zoo.end_to_end import GmrProfile, GprProfile, KnnProfile, MeanProfile, RidgeProfile
+from copacc.zoo.end_to_end import KnnProfile, MeanProfile, RidgeProfile
 from copacc.zoo.mlp_profile import MlpProfile
 from copacc.zoo.monitor import monitoring
+from copacc.zoo.probabilistic import GmrProfile, GprProfile
 from tests.conftest import ROOT
 
 FAST_MLP = dict(hidden=(32,), max_epochs=60, patience=10, random_state=0)

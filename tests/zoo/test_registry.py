@@ -71,7 +71,7 @@ def test_experiment_file_composes_and_only_overrides(name: str) -> None:
 
 def test_experiment_swaps_reach_the_model() -> None:
     from copacc.zoo.basic_decoders import CentroidDecoder
-    from copacc.zoo.end_to_end import GprProfile
+    from copacc.zoo.probabilistic import GprProfile
     assert isinstance(instantiate(_compose(["experiment=ablation/no_decoder"]).model).decoder, CentroidDecoder)
     assert isinstance(instantiate(_compose(["experiment=baseline/gpr"]).model), GprProfile)
     assert instantiate(_compose(["experiment=ablation/fixed_k4"]).model).k_selection.k == 4
