@@ -26,6 +26,7 @@ hparams_search:
     n_startup_trials: 5
     n_warmup_steps: 30
     interval_steps: 5
+    n_min_trials: 3              # most trials early-stop before epoch 60: compare with at least 3 that got there
   params:                        # override key: {type: float|int|categorical, low, high, log, step, choices}
     model.decoder.hidden: {type: int, low: 32, high: 256, log: true}
     model.decoder.lr: {type: float, low: 3.0e-4, high: 1.0e-2, log: true}

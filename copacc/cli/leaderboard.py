@@ -9,7 +9,7 @@ Usage::
 Runs are grouped by their *configuration without the seed* (the Hydra choices ``choice.*`` and
 the job's overrides other than ``seed=``), each metric is averaged over the group's seeds
 (mean ± SD, n), and groups are sorted by the first metric (lower is better for errors, higher for
-Pearson r and accuracy). Only FINISHED runs count; FAILED ones are listed below the table.
+Pearson r and accuracy), configurations with failed seeds last. Only FINISHED runs count; FAILED ones are listed below the table.
 Runs of the same seed evaluated on different data sets (tag ``dataset_fingerprint``; each seed is
 its own twin data set) are refused — their numbers are not comparable. A configuration with fewer
 runs than the others (failed seeds) is marked ``(!)`` after its n. Writes ``leaderboard.csv``, ``leaderboard.md`` and ``leaderboard.png``
@@ -93,7 +93,9 @@ def board(runs: pd.DataFrame, metrics: list[str]) -> pd.DataFrame:
     out["complete"] = out["n"] == out["n"].max()     # False: some of its runs failed (listed by main)
     first = f"{metrics[0]} mean"
     asc = not any(h in metrics[0] for h in _HIGHER_IS_BETTER)
-    return out.sort_values(first, ascending=asc, na_position="last", ignore_index=True)
+    # configurations with failed seeds go last: their mean is over other seeds than the rest's
+    out = out.sort_values(first, ascending=asc, na_position="last")
+    return out.sort_values("complete", ascending=False, kind="stable", ignore_index=True)
 
 
 def _markdown(tab: pd.DataFrame, metrics: list[str]) -> str:

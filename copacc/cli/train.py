@@ -54,7 +54,7 @@ def _figures(res: object, es: object, out: Path) -> list[Path]:
     if hasattr(model, "centroids_") and len(res.train_labels):
         paths.append(plots.plot_cluster_profiles(res.train.profiles, res.train_labels, model.centroids_,
                                                  out / "cluster_profiles.png"))
-    if res.silhouette:
+    if res.silhouette and getattr(model.k_selection, "score_name", "silhouette") == "silhouette":
         thr = getattr(model.k_selection, "threshold", None)
         paths.append(plots.plot_silhouette(res.silhouette, model.k_, out / "silhouette_vs_k.png", thr))
     if res.shap_importance is not None:

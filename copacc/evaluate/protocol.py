@@ -7,11 +7,13 @@
 3. The model is fitted on the training part only — K selection, clustering, scaling, augmentation
    and every fit happen inside it. With ``cluster_scope="all"`` (what the paper most likely did, and
    labelled as such in every metric's run) K and the clusters come from all events before the split.
-4. **Classifier** (models with one: the hybrid): the test events' true cluster is the nearest training centroid (``"fold"``) or the
-   all-events label (``"all"``); accuracy, macro precision / recall / F1 and the confusion matrix on
+4. **Classifier** (models with one: the hybrid): the test events' true cluster is the fitted
+   clusterer's assignment, ``clusterer_.predict`` (``"fold"``: the nearest training centroid for
+   the Euclidean clusterers, the posterior for the mixture, the DTW / shape distance for the
+   time-series ones) or the all-events label (``"all"``); accuracy, macro precision / recall / F1 and the confusion matrix on
    the test part (``test/all/...``) and by 5-fold stratified cross-validation *inside the training
    part* (``cv/train/...``; each fold re-clusters its own training profiles with the K chosen on the
-   training part, and labels its held-out fold by nearest centroid).
+   training part, and labels its held-out fold with that fold's clusterer).
 5. **Reconstruction** on the test events (``test/all/...``) and on their override subset
    (``test/override/...``): MSE, MAE, DTW, Pearson r, and the errors of peak acceleration, velocity
    gained and maximum jerk — the same keys for every model, hybrid or end-to-end. For the hybrid
@@ -151,6 +153,9 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
             _log.warning("protocol.cluster_scope = all has no effect on %s (no clusters): split by mode",
                          type(model).__name__)
         strat = mode
+    if not hybrid and cfg.test_labels == "oracle":
+        _log.warning("protocol.test_labels = oracle has no effect on %s (no classifier): its own predictions "
+                     "are evaluated", type(model).__name__)
     _check_counts(strat, 2, "80/20 split")
     tr, te = next(StratifiedShuffleSplit(1, test_size=cfg.test_size, random_state=seed).split(X, strat))
     win = (lambda idx: {}) if W is None else (lambda idx: {"windows": W[idx]})
@@ -192,7 +197,8 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
         else:
             y_tr, y_te = all_clusters[0][tr], all_clusters[0][te]
         k = fitted.k_
-        metrics.update({"train/all/k": float(k), **{f"train/all/silhouette_k{kk}": v for kk, v in silhouette.items()}})
+        score = getattr(model.k_selection, "score_name", "silhouette")    # BicSelection: BIC values
+        metrics.update({"train/all/k": float(k), **{f"train/all/{score}_k{kk}": v for kk, v in silhouette.items()}})
         # --- classifier on the test part
         y_hat = fitted.predict_labels(X[te], **win(te))
         m, cm_test = _classification("test/all", y_te, y_hat, k)

@@ -33,7 +33,10 @@ class PruningReporter:
     when the pruner says so (``trial.should_prune()``) it raises :class:`optuna.TrialPruned`,
     which the training loop lets through and the search records as a PRUNED trial. Steps are
     the epochs; if the run fits a second iterative model (epochs start again), its steps continue
-    after the last step seen, so steps never repeat.
+    after the last step seen, so steps never repeat. The value reported is the *best so far* of
+    the current fit (lowest validation loss): what the trial would end with if it stopped now —
+    the decoders keep their best epoch — so a noisy epoch does not get a promising trial pruned.
+    The training loops report losses (lower is better): use pruning with ``direction: minimize``.
 
     Parameters
     ----------
@@ -43,10 +46,11 @@ class PruningReporter:
     --------
     >>> study = optuna.create_study(pruner=optuna.pruners.ThresholdPruner(upper=1.0))
     >>> rep = PruningReporter(study.ask())
-    >>> rep(1, 0.5); rep(2, 2.0)
+    >>> rep(1, 0.5); rep(2, 2.0)          # best so far stays 0.5: not pruned
+    >>> PruningReporter(study.ask())(1, 2.0)
     Traceback (most recent call last):
     ...
-    optuna.exceptions.TrialPruned: pruned at step 2 (value 2)
+    optuna.exceptions.TrialPruned: pruned at step 1 (value 2)
     """
 
     def __init__(self, trial: optuna.trial.BaseTrial) -> None:
@@ -54,14 +58,17 @@ class PruningReporter:
         self.last_step: int | None = None
         self._offset = 0
         self._last_raw: int | None = None
+        self._best = float("inf")
 
     def __call__(self, step: int, value: float) -> None:  # noqa: D102 - see the class docstring
         step = int(step)
         if self._last_raw is not None and step <= self._last_raw:   # a new fit: epochs start again
             self._offset = (self.last_step or 0) + 1 - step
+            self._best = float("inf")
         self._last_raw = step
         self.last_step = self._offset + step
-        self.trial.report(float(value), self.last_step)
+        self._best = min(self._best, float(value))
+        self.trial.report(self._best, self.last_step)
         if self.trial.should_prune():
             raise optuna.TrialPruned(f"pruned at step {self.last_step} (value {value:.4g})")
 

@@ -151,6 +151,11 @@ class HybridProfilePredictor(BaseProfilePredictor):
         if self.train_labels == "predicted":
             cv = StratifiedKFold(n_splits=int(min(5, counts.min())), shuffle=True, random_state=0)
             dec_labels = np.asarray(cross_val_predict(clone(self.classifier), Xc, y, cv=cv), int)
+            # a cluster the out-of-fold classifier never predicts would be unknown to the decoder,
+            # which must still decode it (oracle labels, or a test event the classifier puts there):
+            # its own events keep their true label
+            for m in sorted(set(range(self.k_)) - set(dec_labels.tolist())):
+                dec_labels[y == m] = m
         else:
             dec_labels = y
         # residual against the centroid of the label the decoder is conditioned on, so that

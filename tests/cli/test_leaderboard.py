@@ -40,6 +40,9 @@ def test_marks_configurations_with_failed_seeds() -> None:
     runs.loc[1, "status"] = "FAILED"
     tab = board(runs, ["test/all/mse"]).set_index("config")
     assert tab.loc["model=a", "n"] == 1 and not tab.loc["model=a", "complete"] and tab.loc["model=b", "complete"]
+    runs.loc[1, "metrics.test/all/mse"] = 0.0              # model=a's remaining seed now has the best mean
+    runs.loc[0, "metrics.test/all/mse"] = 0.1
+    assert board(runs, ["test/all/mse"])["config"].tolist() == ["model=b", "model=a"]   # incomplete ranks last
 
 
 def test_config_key_without_overrides_uses_the_hydra_choices() -> None:

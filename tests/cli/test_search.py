@@ -175,13 +175,14 @@ def test_pruning_reporter_reports_and_prunes() -> None:
     trial = study.ask()
     rep = PruningReporter(trial)
     rep(1, 0.5)
-    rep(2, 0.4)
+    rep(2, 0.7)                        # reported as the best so far, 0.5
     rep(1, 0.3)                        # a second fit: its epochs continue the steps
     assert rep.last_step == 3
-    with pytest.raises(optuna.TrialPruned, match="step 4"):
-        rep(2, 5.0)
+    rep(2, 5.0)                        # best so far of this fit: 0.3, not pruned
+    with pytest.raises(optuna.TrialPruned, match="step 5"):
+        rep(1, 5.0)                    # a third fit starts over: 5.0 > 1.0
     study.tell(trial, state=optuna.trial.TrialState.PRUNED)
-    assert study.trials[0].intermediate_values == {1: 0.5, 2: 0.4, 3: 0.3, 4: 5.0}
+    assert study.trials[0].intermediate_values == {1: 0.5, 2: 0.5, 3: 0.3, 4: 0.3, 5: 5.0}
 
     # the copacc.zoo.monitor hook drives it, as the decoders' training loops do
     from copacc.zoo.monitor import monitoring, report

@@ -81,3 +81,27 @@ def test_cluster_scope_all_is_ignored_with_a_warning_for_end_to_end_models(defau
     model, pcfg = _build(["model=mean", "protocol.cluster_scope=all"])
     res = run_protocol(default_es[0], model, pcfg, seed=0)
     assert "no effect" in caplog.text and "test/all/mse" in res.metrics
+
+
+def test_raw_signal_classifier_gets_the_windows_through_the_protocol(default_es) -> None:
+    from copacc.zoo.base import PackedInputs, pack_inputs
+    model, pcfg = _build(["experiment=classifier/minirocket", "model/decoder=none", "model/k_selection=fixed",
+                          "model.k_selection.k=3"])
+    res = run_protocol(default_es[0], model, pcfg, seed=0)
+    m = res.metrics
+    assert m["test/all/accuracy"] > 0.5 and m["cv/train/accuracy"] > 0.5     # chance is ~1/3
+    assert res.shap_importance is None                                        # no SHAP on raw windows
+    te = res.test
+    direct = res.model.predict(te.contexts, windows=te.windows)
+    packed = PackedInputs(res.model, te.contexts.shape[1], te.windows.shape[1:]).predict(
+        pack_inputs(te.contexts, te.windows))
+    np.testing.assert_array_equal(direct, packed)
+    with pytest.raises(ValueError, match="windows"):
+        res.model.predict(te.contexts)
+
+
+def test_bic_selection_logs_bic_not_silhouette(default_es) -> None:
+    model, pcfg = _build(["experiment=ablation/bic", "model/decoder=none"])
+    m = run_protocol(default_es[0], model, pcfg, seed=0).metrics
+    assert any(k.startswith("train/all/bic_k") for k in m)
+    assert not any(k.startswith("train/all/silhouette_k") for k in m)

@@ -88,3 +88,34 @@ def test_hybrid_bad_input() -> None:
         _hybrid(FixedK(4)).fit(X, A1)
     with pytest.raises(ValueError, match="k_selection.k"):
         FixedK(500).select(A)
+
+
+def test_predicted_train_labels_keep_clusters_the_classifier_never_predicts() -> None:
+    """With a classifier that only ever predicts the majority cluster, the decoder must still know
+    every cluster (oracle labels, or a test event put there): those events keep their true label."""
+    from sklearn.dummy import DummyClassifier
+
+    from copacc.zoo.basic_decoders import RidgeDecoder
+    from copacc.zoo.clustering import WardClusterer
+    from copacc.zoo.k_selection import FixedK
+    from copacc.zoo.pipeline import HybridProfilePredictor
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(40, 3))
+    level = np.repeat([0.0, 1.0, 2.0], [30, 6, 4])
+    A = level[:, None] + 0.01 * rng.normal(size=(40, 10))
+    p = HybridProfilePredictor(WardClusterer(), FixedK(3), DummyClassifier(), RidgeDecoder(),
+                               train_labels="predicted").fit(X, A)
+    assert set(p.decoder_.classes_.tolist()) == {0, 1, 2}
+    out = p.predict_with_labels(X, p.labels_)                 # every cluster decodes
+    assert np.abs(out - A).max() < 0.2
+
+
+def test_k_selection_varies_the_pipeline_s_clusterer() -> None:
+    from copacc.zoo.clustering import GaussianMixtureClusterer, KMeansClusterer, WardClusterer
+    from copacc.zoo.k_selection import BicSelection, SilhouetteStability
+    from copacc.zoo.pipeline import selector_for
+    assert isinstance(selector_for(SilhouetteStability(), KMeansClusterer()).clusterer, KMeansClusterer)
+    own = WardClusterer(linkage="average")
+    assert selector_for(SilhouetteStability(clusterer=own), KMeansClusterer()).clusterer.linkage == "average"
+    assert selector_for(BicSelection(), WardClusterer()).clusterer is None          # Ward has no BIC: own default
+    assert isinstance(selector_for(BicSelection(), GaussianMixtureClusterer()).clusterer, GaussianMixtureClusterer)

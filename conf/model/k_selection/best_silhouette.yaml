@@ -2,4 +2,4 @@
 _target_: copacc.zoo.k_selection.BestSilhouette
 k_min: 2
 k_max: 8
-clusterer: null          # null: Ward; the silhouette curve varies n_clusters of this clusterer
+clusterer: null          # null: the pipeline's clusterer (Ward outside a pipeline); the curve varies its n_clusters

@@ -2,5 +2,5 @@
 _target_: copacc.zoo.k_selection.BicSelection
 k_min: 2
 k_max: 8
-clusterer: null          # null: GaussianMixtureClusterer(); must set bic_
+clusterer: null          # null: the pipeline's clusterer if it has a BIC, else GaussianMixtureClusterer()
 random_state: ${seed}    # seed of the clusterer's EM initialisations
