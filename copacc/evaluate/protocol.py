@@ -175,9 +175,15 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
     subsets = {"all": np.ones(len(te), bool), "override": mode[te] == "override"}
     dur = data.durations_s[te]
     t = time.perf_counter()
-    if hybrid and cfg.test_labels == "oracle":
-        y_te_true = fitted.clusterer_.predict(A[te]) if all_clusters is None else all_clusters[0][te]
-        A_hat = fitted.predict_with_labels(X[te], y_te_true)
+    y_tr = np.zeros(0, int)
+    if hybrid:       # the true clusters: the training labels, the fitted clusterer's assignment of the test part
+        if all_clusters is None:
+            y_tr, y_te = fitted.labels_, fitted.clusterer_.predict(A[te])
+        else:
+            y_tr, y_te = all_clusters[0][tr], all_clusters[0][te]
+    oracle = hybrid and cfg.test_labels == "oracle"
+    if oracle:
+        A_hat = fitted.predict_with_labels(X[te], y_te)
     else:
         A_hat = fitted.predict(X[te], **win(te))
     per_full = profile_metrics(A[te], A_hat, dur)
@@ -188,14 +194,8 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
     profiles = {"true": A[te], "prediction": A_hat}
     cm_cv = cm_test = np.zeros((0, 0), int)
     shap_imp = None
-    y_tr = np.zeros(0, int)
     if hybrid:
         t = time.perf_counter()
-        if all_clusters is None:
-            y_tr = fitted.labels_
-            y_te = fitted.clusterer_.predict(A[te])
-        else:
-            y_tr, y_te = all_clusters[0][tr], all_clusters[0][te]
         k = fitted.k_
         score = getattr(model.k_selection, "score_name", "silhouette")    # BicSelection: BIC values
         metrics.update({"train/all/k": float(k), **{f"train/all/{score}_k{kk}": v for kk, v in silhouette.items()}})
@@ -205,9 +205,9 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
         metrics.update(m)
         # --- centroid-only and oracle-label reconstructions
         A_cent = fitted.centroids_[y_hat]
-        A_orc = fitted.predict_with_labels(X[te], y_te)
+        A_orc = A_hat if oracle else fitted.predict_with_labels(X[te], y_te)
         per_cent = profile_metrics(A[te], A_cent, dur)
-        per_orc = profile_metrics(A[te], A_orc, dur)
+        per_orc = per_full if oracle else profile_metrics(A[te], A_orc, dur)
         _reconstruction(metrics, "centroid_", per_cent, subsets)
         _reconstruction(metrics, "oracle_", per_orc, subsets)
         profiles.update({"centroid": A_cent, "oracle": A_orc})

@@ -33,7 +33,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
 from sklearn.utils.validation import check_array, check_is_fitted
 
-__all__ = ["BaseProfilePredictor", "check_inputs", "input_kind", "needs_windows", "pack_inputs", "PackedInputs"]
+__all__ = ["BaseProfilePredictor", "MultiOutputRegressorMixin", "check_inputs", "input_kind", "needs_windows", "pack_inputs", "PackedInputs"]
 
 
 def input_kind(estimator: Any) -> str:
@@ -68,7 +68,17 @@ def check_inputs(X: Any, A: Any = None, n_features: int | None = None,
     return X, A
 
 
-class BaseProfilePredictor(RegressorMixin, BaseEstimator):
+class MultiOutputRegressorMixin(RegressorMixin):
+    """A regressor of whole curves: scikit-learn tags for multi-output (and single-output) targets."""
+
+    def __sklearn_tags__(self):  # noqa: D105
+        tags = super().__sklearn_tags__()
+        tags.target_tags.multi_output = True
+        tags.target_tags.single_output = True
+        return tags
+
+
+class BaseProfilePredictor(MultiOutputRegressorMixin, BaseEstimator):
     """Base class of every ProfilePredictor (see module docstring)."""
 
     def fit(self, X: Any, y: Any, **kw: Any) -> "BaseProfilePredictor":
@@ -95,12 +105,6 @@ class BaseProfilePredictor(RegressorMixin, BaseEstimator):
 
     def _predict(self, X: np.ndarray, **kw: Any) -> np.ndarray:
         raise NotImplementedError
-
-    def __sklearn_tags__(self):  # noqa: D105
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True
-        tags.target_tags.single_output = True
-        return tags
 
 
 def needs_windows(model: Any) -> bool:

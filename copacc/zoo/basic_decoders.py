@@ -42,18 +42,20 @@ Examples
 from __future__ import annotations
 
 import logging
-from numbers import Integral, Real
+from numbers import Integral
 from typing import Any
 
 import numpy as np
-from sklearn.base import BaseEstimator, RegressorMixin
+from sklearn.base import BaseEstimator
 from sklearn.linear_model import Ridge
 from sklearn.neighbors import NearestNeighbors
 from sklearn.neural_network import MLPRegressor
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted, validate_data
 
+from copacc.zoo._params import check_int_param, check_real_param
 from copacc.zoo.augment import augment_residuals
+from copacc.zoo.base import MultiOutputRegressorMixin
 
 __all__ = ["BaseResidualDecoder", "CentroidDecoder", "RidgeDecoder", "KnnDecoder", "MlpDecoder",
            "augment_residuals", "check_labels", "MIN_TRAIN_EVENTS"]
@@ -130,7 +132,7 @@ def _one_hot(lab: np.ndarray, classes: np.ndarray) -> np.ndarray:
 # the contract
 # --------------------------------------------------------------------------------------------------
 
-class BaseResidualDecoder(RegressorMixin, BaseEstimator):
+class BaseResidualDecoder(MultiOutputRegressorMixin, BaseEstimator):
     """Base class of the residual decoders: public ``fit`` / ``predict`` over ``_fit`` / ``_predict``.
 
     Attributes set by :meth:`fit`: ``n_features_in_`` (F), ``L_`` (points per residual curve),
@@ -200,22 +202,6 @@ class BaseResidualDecoder(RegressorMixin, BaseEstimator):
     def _predict(self, X: np.ndarray, labels: np.ndarray) -> np.ndarray:      # -> (M, L)
         raise NotImplementedError
 
-    def __sklearn_tags__(self):  # noqa: D105
-        tags = super().__sklearn_tags__()
-        tags.target_tags.multi_output = True
-        tags.target_tags.single_output = True
-        return tags
-
-
-def _check_pos_int(name: str, v: Any, minimum: int = 1) -> None:
-    if not (isinstance(v, Integral) and not isinstance(v, bool) and v >= minimum):
-        raise ValueError(f"{name} must be an integer >= {minimum}; got {v!r}")
-
-
-def _check_nonneg(name: str, v: Any) -> None:
-    if not (isinstance(v, Real) and not isinstance(v, bool) and v >= 0):
-        raise ValueError(f"{name} must be a number >= 0; got {v!r}")
-
 
 # --------------------------------------------------------------------------------------------------
 # decoders
@@ -280,7 +266,7 @@ class RidgeDecoder(BaseResidualDecoder):
         self.alpha = alpha
 
     def _check_params(self) -> None:
-        _check_nonneg("alpha", self.alpha)
+        check_real_param("alpha", self.alpha, 0.0)
 
     def _design(self, X: np.ndarray, labels: np.ndarray) -> np.ndarray:
         return np.hstack([self.scaler_.transform(X), _one_hot(labels, self.classes_)])  # (n, F + K)
@@ -336,7 +322,7 @@ class KnnDecoder(BaseResidualDecoder):
         self.weights = weights
 
     def _check_params(self) -> None:
-        _check_pos_int("n_neighbors", self.n_neighbors)
+        check_int_param("n_neighbors", self.n_neighbors, 1)
         if self.weights not in _KNN_WEIGHTS:
             raise ValueError(f"weights must be one of {_KNN_WEIGHTS}; got {self.weights!r}")
 
@@ -438,8 +424,8 @@ class MlpDecoder(BaseResidualDecoder):
         if not (isinstance(sizes, (tuple, list)) and sizes
                 and all(isinstance(s, Integral) and not isinstance(s, bool) and s >= 1 for s in sizes)):
             raise ValueError(f"hidden_layer_sizes must be a non-empty tuple of positive integers; got {sizes!r}")
-        _check_nonneg("alpha", self.alpha)
-        _check_pos_int("max_iter", self.max_iter)
+        check_real_param("alpha", self.alpha, 0.0)
+        check_int_param("max_iter", self.max_iter, 1)
         if not isinstance(self.early_stopping, (bool, np.bool_)):
             raise ValueError(f"early_stopping must be True or False; got {self.early_stopping!r}")
         if self.random_state is not None and not isinstance(self.random_state, Integral):

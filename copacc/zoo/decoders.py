@@ -39,7 +39,6 @@ Examples
 
 from __future__ import annotations
 
-import copy
 import logging
 import math
 from numbers import Integral
@@ -51,7 +50,7 @@ from torch import nn
 
 from copacc.zoo.augment import augment_residuals  # looked up here at call time (tests spy on it)
 from copacc.zoo.basic_decoders import MIN_TRAIN_EVENTS, BaseResidualDecoder, CentroidDecoder
-from copacc.zoo.monitor import report
+from copacc.zoo.torch_loop import sgd_epoch, torch_fit_session, torch_threads, train_early_stopping
 from copacc.zoo.soft_dtw import SOFT_DTW_GAMMA, soft_dtw, soft_dtw_divergence
 
 __all__ = [
@@ -367,77 +366,30 @@ class Cnn1dDecoder(BaseResidualDecoder):
             x_rep = x_tr.repeat(self.n_augment, 1)                # (n_aug * n_tr, F), copy-major
             l_rep = l_tr.repeat(self.n_augment)                   # (n_aug * n_tr,)
 
-        det_prev = torch.are_deterministic_algorithms_enabled()
-        warn_prev = torch.is_deterministic_algorithms_warn_only_enabled()
-        threads_prev = torch.get_num_threads()
-        history: list[tuple[float, float]] = []
-        try:
-            # tiny batches: one intra-op thread is fastest, and avoids OpenMP contention that made a
-            # 2-thread fit 30x slower on a busy 2-core machine; restored afterwards
-            torch.set_num_threads(max(1, int(self.n_threads)))
-            torch.use_deterministic_algorithms(True)
-            with torch.random.fork_rng(devices=[]):              # global torch RNG restored afterwards
-                torch.manual_seed(seed)
-                gen = torch.Generator().manual_seed(seed)
-                net = _Cnn1dNet(self.n_classes_, self.n_features_in_, L, self.embedding_dim, self.hidden,
-                                channels, self.kernel_size)
-                opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
-                best_state = copy.deepcopy(net.state_dict())
-                best_val, best_epoch, since_best = math.inf, 0, 0
-                epoch = 0
-                for epoch in range(1, self.max_epochs + 1):
-                    if augmenting:                                # fresh copies every epoch
-                        R_aug = augment_residuals(R_tr, rng, noise_abs, self.warp_max, self.n_augment)
-                        r_aug = torch.as_tensor((R_aug - self.r_mean_) / self.r_scale_,
-                                                dtype=torch.float32)               # (n_aug * n_tr, L)
-                        xe, le, re = (torch.cat([x_tr, x_rep]), torch.cat([l_tr, l_rep]),
-                                      torch.cat([r_tr, r_aug]))
-                    else:
-                        xe, le, re = x_tr, l_tr, r_tr
-                    net.train()
-                    perm = torch.randperm(len(xe), generator=gen)
-                    total = 0.0
-                    for start in range(0, len(xe), self.batch_size):
-                        b = perm[start:start + self.batch_size]
-                        opt.zero_grad()
-                        loss = self._loss_fn(net(xe[b], le[b]), re[b])
-                        loss.backward()
-                        opt.step()
-                        total += float(loss.detach()) * len(b)
-                    train_loss = total / len(xe)
-                    if has_val:
-                        net.eval()
-                        with torch.no_grad():
-                            val_loss = float(self._loss_fn(net(x_va, l_va), r_va))
-                    else:
-                        val_loss = math.nan
-                    history.append((train_loss, val_loss))
-                    # pruning hook (Optuna); without a validation part the training loss stands in
-                    report(epoch, val_loss if has_val else train_loss)
-                    if has_val:
-                        if val_loss < best_val:
-                            best_val, best_epoch, since_best = val_loss, epoch, 0
-                            best_state = copy.deepcopy(net.state_dict())
-                        else:
-                            since_best += 1
-                            if since_best >= self.patience:
-                                _log.debug("early stop at epoch %d (best %d, val %.4g)", epoch, best_epoch,
-                                           best_val)
-                                break
-                if has_val:
-                    net.load_state_dict(best_state)
-                else:
-                    best_epoch = epoch
-        finally:
-            torch.use_deterministic_algorithms(det_prev, warn_only=warn_prev)
-            torch.set_num_threads(threads_prev)
+        def train_epoch(epoch: int) -> float:
+            if augmenting:                                        # fresh copies every epoch
+                R_aug = augment_residuals(R_tr, rng, noise_abs, self.warp_max, self.n_augment)
+                r_aug = torch.as_tensor((R_aug - self.r_mean_) / self.r_scale_,
+                                        dtype=torch.float32)                       # (n_aug * n_tr, L)
+                xe, le, re = torch.cat([x_tr, x_rep]), torch.cat([l_tr, l_rep]), torch.cat([r_tr, r_aug])
+            else:
+                xe, le, re = x_tr, l_tr, r_tr
+            return sgd_epoch(net, opt, gen, self.batch_size, (xe, le), re, self._loss_fn)
+
+        with torch_fit_session(seed, self.n_threads) as gen:
+            net = _Cnn1dNet(self.n_classes_, self.n_features_in_, L, self.embedding_dim, self.hidden,
+                            channels, self.kernel_size)
+            opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+            res = train_early_stopping(net, train_epoch,
+                                       (lambda: self._loss_fn(net(x_va, l_va), r_va)) if has_val else None,
+                                       self.max_epochs, self.patience)
 
         net.eval()
         self.module_ = net
-        self.n_epochs_ = epoch
-        self.best_epoch_ = best_epoch
-        self.best_val_loss_ = best_val if has_val else math.nan
-        self.history_ = history
+        self.n_epochs_ = res.n_epochs
+        self.best_epoch_ = res.best_epoch
+        self.best_val_loss_ = res.best_val
+        self.history_ = res.history
         _log.info("Cnn1dDecoder: %d train / %d val events, L = %d, %d epoch(s), best epoch %d, "
                   "best val loss %.4g (%s, standardised)", len(train_idx), len(val_idx), L, self.n_epochs_,
                   self.best_epoch_, self.best_val_loss_, self.loss)
@@ -448,11 +400,6 @@ class Cnn1dDecoder(BaseResidualDecoder):
         xt = torch.as_tensor(self.scaler_.transform(X), dtype=torch.float32)            # (M, F)
         lt = torch.as_tensor(np.searchsorted(self.classes_, lab), dtype=torch.long)    # (M,)
         self.module_.eval()
-        threads_prev = torch.get_num_threads()
-        try:
-            torch.set_num_threads(max(1, int(getattr(self, "n_threads", 1))))
-            with torch.no_grad():
-                out = self.module_(xt, lt).numpy().astype(np.float64)                  # (M, L)
-        finally:
-            torch.set_num_threads(threads_prev)
+        with torch_threads(getattr(self, "n_threads", 1)), torch.no_grad():
+            out = self.module_(xt, lt).numpy().astype(np.float64)                      # (M, L)
         return out * self.r_scale_ + self.r_mean_

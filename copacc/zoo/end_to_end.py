@@ -24,7 +24,6 @@ the drivers' acceleration peaks. These are those baselines, as ProfilePredictors
 
 Every model standardises the context first (the 11 features have different units: m/s, m, s), and
 everything is learnt from the data given to ``fit`` only (so a cross-validation fold stays leak-free).
-The constructor-parameter checks (:mod:`copacc.zoo._params`) are re-exported here.
 
 Examples
 --------
@@ -39,30 +38,15 @@ Examples
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import Any
-
 import numpy as np
 from sklearn.linear_model import Ridge
 from sklearn.neighbors import KNeighborsRegressor
 from sklearn.preprocessing import StandardScaler
 
-from copacc.zoo._params import check_choice, check_int_param, check_random_state_param, check_real_param
+from copacc.zoo._params import check_choice, check_int_param, check_real_param
 from copacc.zoo.base import BaseProfilePredictor
 
-__all__ = ["MeanProfile", "RidgeProfile", "KnnProfile",
-           "check_int_param", "check_real_param", "check_random_state_param"]
-
-_MOVED = {"GprProfile": "copacc.zoo.probabilistic", "GmrProfile": "copacc.zoo.probabilistic"}
-
-
-def __getattr__(name: str) -> Any:
-    """``GprProfile`` and ``GmrProfile`` moved to :mod:`copacc.zoo.probabilistic`; the old paths still
-    resolve (configs and pickled models of earlier runs name ``copacc.zoo.end_to_end.GprProfile``)."""
-    if name in _MOVED:
-        return getattr(import_module(_MOVED[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
+__all__ = ["MeanProfile", "RidgeProfile", "KnnProfile"]
 
 # --------------------------------------------------------------------------------------------------
 # the null model, ridge, kNN

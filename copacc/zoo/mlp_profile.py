@@ -20,7 +20,6 @@ Examples
 
 from __future__ import annotations
 
-import copy
 import logging
 import math
 from numbers import Integral
@@ -30,8 +29,8 @@ from sklearn.preprocessing import StandardScaler
 from torch import nn
 
 from copacc.zoo.base import BaseProfilePredictor
-from copacc.zoo.end_to_end import check_int_param, check_random_state_param, check_real_param
-from copacc.zoo.monitor import report
+from copacc.zoo._params import check_int_param, check_random_state_param, check_real_param
+from copacc.zoo.torch_loop import sgd_epoch, torch_fit_session, torch_threads, train_early_stopping
 
 __all__ = ["MlpProfile", "MIN_VAL_EVENTS"]
 
@@ -197,65 +196,20 @@ class MlpProfile(BaseProfilePredictor):
         if has_val:
             x_va, a_va = to_t(val_idx)
 
-        det_prev = torch.are_deterministic_algorithms_enabled()
-        warn_prev = torch.is_deterministic_algorithms_warn_only_enabled()
-        threads_prev = torch.get_num_threads()
-        history: list[tuple[float, float]] = []
-        best_val, best_epoch, epoch = math.inf, 0, 0
-        try:
-            torch.set_num_threads(int(self.n_threads))
-            torch.use_deterministic_algorithms(True)
-            with torch.random.fork_rng(devices=[]):              # global torch RNG restored afterwards
-                torch.manual_seed(seed)
-                gen = torch.Generator().manual_seed(seed)
-                net = _mlp(X.shape[1], hidden, L).double()
-                opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
-                best_state = copy.deepcopy(net.state_dict())
-                since_best = 0
-                for epoch in range(1, self.max_epochs + 1):
-                    net.train()
-                    perm = torch.randperm(len(x_tr), generator=gen)
-                    total = 0.0
-                    for start in range(0, len(x_tr), self.batch_size):
-                        b = perm[start:start + self.batch_size]
-                        opt.zero_grad()
-                        loss = torch.mean((net(x_tr[b]) - a_tr[b]) ** 2)      # (B, L) -> scalar
-                        loss.backward()
-                        opt.step()
-                        total += float(loss.detach()) * len(b)
-                    train_loss = total / len(x_tr)
-                    if has_val:
-                        net.eval()
-                        with torch.no_grad():
-                            val_loss = float(torch.mean((net(x_va) - a_va) ** 2))
-                    else:
-                        val_loss = math.nan
-                    history.append((train_loss, val_loss))
-                    report(epoch, val_loss if has_val else train_loss)
-                    if has_val:
-                        if val_loss < best_val:
-                            best_val, best_epoch, since_best = val_loss, epoch, 0
-                            best_state = copy.deepcopy(net.state_dict())
-                        else:
-                            since_best += 1
-                            if since_best >= self.patience:
-                                _log.debug("early stop at epoch %d (best %d, val %.4g)", epoch, best_epoch,
-                                           best_val)
-                                break
-                if has_val:
-                    net.load_state_dict(best_state)
-                else:
-                    best_epoch = epoch
-        finally:
-            torch.use_deterministic_algorithms(det_prev, warn_only=warn_prev)
-            torch.set_num_threads(threads_prev)
+        mse = lambda pred, target: torch.mean((pred - target) ** 2)          # noqa: E731 - (B, L) -> scalar
+        with torch_fit_session(seed, self.n_threads) as gen:
+            net = _mlp(X.shape[1], hidden, L).double()
+            opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)
+            res = train_early_stopping(
+                net, lambda epoch: sgd_epoch(net, opt, gen, self.batch_size, (x_tr,), a_tr, mse),
+                (lambda: mse(net(x_va), a_va)) if has_val else None, self.max_epochs, self.patience)
 
         net.eval()
         self.module_ = net
-        self.n_epochs_ = epoch
-        self.best_epoch_ = best_epoch
-        self.best_val_loss_ = best_val if has_val else math.nan
-        self.history_ = history
+        self.n_epochs_ = res.n_epochs
+        self.best_epoch_ = res.best_epoch
+        self.best_val_loss_ = res.best_val
+        self.history_ = res.history
         _log.info("MlpProfile: %d train / %d val events, L = %d, %d epoch(s), best epoch %d, "
                   "best val loss %.4g (standardised MSE)", len(train_idx), len(val_idx), L,
                   self.n_epochs_, self.best_epoch_, self.best_val_loss_)
@@ -263,11 +217,6 @@ class MlpProfile(BaseProfilePredictor):
 
     def _predict(self, X: np.ndarray) -> np.ndarray:
         xt = torch.as_tensor(self.scaler_.transform(X), dtype=torch.float64)    # (M, F)
-        threads_prev = torch.get_num_threads()
-        try:
-            torch.set_num_threads(max(1, int(getattr(self, "n_threads", 1))))
-            with torch.no_grad():
-                out = self.module_(xt).numpy()                                # (M, L)
-        finally:
-            torch.set_num_threads(threads_prev)
+        with torch_threads(getattr(self, "n_threads", 1)), torch.no_grad():
+            out = self.module_(xt).numpy()                                      # (M, L)
         return out * self.a_scale_ + self.a_mean_

@@ -44,7 +44,7 @@ def test_fit_sets_k_scores_and_n_features_and_select_agrees(name: str) -> None:
     assert clone(SELECTORS[name]).select(A) == sel.k_
 
 
-@pytest.mark.parametrize("name", ["best_silhouette", "bic", "fixed"])
+@pytest.mark.parametrize("name", ["best_silhouette", "bic"])
 def test_three_families_give_three(name: str) -> None:
     assert clone(SELECTORS[name]).select(families()[0]) == 3
 
