@@ -21,6 +21,7 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
+matplotlib.rcParams["svg.hashsalt"] = "copacc"      # SVG element ids from a fixed salt: same figure, same bytes
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
@@ -57,7 +58,7 @@ def save_figure(fig: plt.Figure, path: Path) -> Path:
         warnings.filterwarnings("ignore", message="Tight layout not applied")
         fig.tight_layout(rect=(0, 0.025, 1, 1) if caption else None)
     fig.savefig(path, dpi=110)
-    fig.savefig(path.with_suffix(".svg"))
+    fig.savefig(path.with_suffix(".svg"), metadata={"Date": None})   # no timestamp: regenerated figures diff clean
     plt.close(fig)
     return path
 

@@ -446,7 +446,9 @@ def plot_critical_difference(result: FriedmanResult, path: Path, title: str = ""
     if title:
         ax.set_title(title, fontsize=9)
     written = [path.with_suffix(".png"), path.with_suffix(".svg")]
-    for p in written:
-        fig.savefig(p, dpi=150, bbox_inches="tight")
+    import matplotlib
+    with matplotlib.rc_context({"svg.hashsalt": "copacc"}):      # same diagram, same bytes
+        for p in written:
+            fig.savefig(p, dpi=150, bbox_inches="tight", metadata={"Date": None} if p.suffix == ".svg" else None)
     _log.info("critical-difference diagram: %s", ", ".join(str(p) for p in written))
     return written
