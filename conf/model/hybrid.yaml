@@ -7,3 +7,4 @@ defaults:
   - _self_
 _target_: copacc.zoo.pipeline.HybridProfilePredictor
 train_labels: "true"     # the decoder learns from the true cluster labels (as the paper's r_i = a_i - a*_{y_i})
+prediction: hard         # hard: centroid + residual of the classifier's label (the paper) | soft: probability-weighted mixture over clusters

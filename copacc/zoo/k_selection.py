@@ -13,7 +13,10 @@ and flat from K = 3 on, and the rule returns 3, the twin's number of intents. On
 synthetic clusters whose silhouette *peaks* at the true K, the rule stops before the peak (a
 rising curve has a negative drop): :class:`BestSilhouette` is the maximum finder.
 :class:`BicSelection` takes the K with the lowest Bayesian information criterion of a likelihood
-clusterer (a Gaussian mixture by default); :class:`FixedK` fixes K.
+clusterer (a Gaussian mixture by default); :class:`GapStatistic` compares the within-cluster
+dispersion with that of structureless reference data (Tibshirani, Walther & Hastie 2001), a
+criterion that does not favour the coarsest split the way the silhouette does; :class:`FixedK`
+fixes K.
 
 Every selector is a scikit-learn estimator: ``fit(A (N, L)) -> self`` sets ``k_``, ``scores_``
 (K -> score; empty for :class:`FixedK`) and ``n_features_in_``; ``select(A)`` is ``fit(A).k_``
@@ -40,8 +43,8 @@ from sklearn.utils.validation import validate_data
 
 from copacc.zoo.clustering import GaussianMixtureClusterer, WardClusterer
 
-__all__ = ["KSelector", "SilhouetteStability", "BestSilhouette", "BicSelection", "FixedK", "stability_rule",
-           "silhouette_curve", "k_range"]
+__all__ = ["KSelector", "SilhouetteStability", "BestSilhouette", "BicSelection", "GapStatistic", "FixedK",
+           "stability_rule", "silhouette_curve", "k_range", "within_dispersion"]
 
 
 def stability_rule(scores: dict[int, float], threshold: float, absolute: bool = False) -> int:
@@ -230,6 +233,94 @@ class BicSelection(KSelector):
                                  f"selection needs a likelihood model such as GaussianMixtureClusterer")
             scores[k] = float(c.bic_)
         return scores, min(scores, key=lambda k: (scores[k], k))
+
+
+def within_dispersion(A: np.ndarray, labels: np.ndarray) -> float:
+    """Pooled within-cluster sum of squares ``W_k = Σ_r Σ_{i∈r} ||a_i − mean_r||²`` (Tibshirani et al.'s W_k).
+
+    Examples
+    --------
+    >>> within_dispersion(np.array([[0.0], [2.0], [10.0], [12.0]]), np.array([0, 0, 1, 1]))
+    4.0
+    """
+    return float(sum(((A[labels == r] - A[labels == r].mean(axis=0)) ** 2).sum() for r in np.unique(labels)))
+
+
+class GapStatistic(KSelector):
+    """The gap statistic (Tibshirani, Walther & Hastie 2001, J. R. Stat. Soc. B 63(2), 411-423).
+
+    ``Gap(K) = mean_b log W*_Kb − log W_K``: how much tighter the K clusters of the profiles are than
+    the K clusters of ``n_references`` uniform reference data sets drawn in the box aligned with the
+    profiles' principal components (the paper's reference "b"). K is the smallest eligible K with
+    ``Gap(K) >= Gap(K') − s_{K'}`` for the next eligible K' (K + 1 unless skipped),
+    ``s = sd_b(log W*) · sqrt(1 + 1/B)`` (the paper's 1-SE rule); the largest eligible K if none
+    qualifies. A K whose clustering of the profiles leaves a cluster with fewer than
+    ``min_cluster_size`` members is not eligible (the classifier and the decoder need members; a K
+    the pipeline cannot use is no answer). ``scores_`` = {K: Gap(K)},
+    ``gap_se_`` = {K: s_K}.
+
+    Parameters
+    ----------
+    k_min, k_max : int
+        Range of K evaluated (inclusive).
+    n_references : int
+        Reference data sets B (>= 2).
+    min_cluster_size : int
+        Smallest cluster a chosen K may leave (>= 1).
+    clusterer : estimator, optional
+        Clusterer whose ``n_clusters`` is varied (default :class:`WardClusterer`), on profiles and references.
+    random_state : int or None
+        Seed of the reference draws.
+
+    Examples
+    --------
+    >>> rng = np.random.default_rng(0)
+    >>> A = np.repeat(np.eye(3) * 3, 10, axis=0) + 0.1 * rng.standard_normal((30, 3))
+    >>> GapStatistic(k_max=5, random_state=0).select(A)
+    3
+    """
+
+    def __init__(self, k_min: int = 2, k_max: int = 8, n_references: int = 20, min_cluster_size: int = 5,
+                 clusterer: object | None = None, random_state: int | None = None) -> None:
+        self.k_min = k_min
+        self.k_max = k_max
+        self.n_references = n_references
+        self.min_cluster_size = min_cluster_size
+        self.clusterer = clusterer
+        self.random_state = random_state
+
+    def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:
+        for name, lo in (("n_references", 2), ("min_cluster_size", 1)):
+            v = getattr(self, name)
+            if not isinstance(v, numbers.Integral) or isinstance(v, bool) or v < lo:
+                raise ValueError(f"k_selection.{name} = {v!r} is invalid: expected an integer >= {lo}")
+        ks = list(k_range(len(A), self.k_min, self.k_max))
+        base = self.clusterer if self.clusterer is not None else WardClusterer()
+        rng = np.random.default_rng(self.random_state)
+        mean = A.mean(axis=0)
+        _, _, Vt = np.linalg.svd(A - mean, full_matrices=False)     # Vt (r, L): principal axes
+        proj = (A - mean) @ Vt.T                                     # (N, r)
+        lo, hi = proj.min(axis=0), proj.max(axis=0)
+        refs = [rng.uniform(lo, hi, size=proj.shape) @ Vt + mean for _ in range(self.n_references)]  # B × (N, L)
+        gap, se, smallest = {}, {}, {}
+        for k in ks:
+            lab = clone(base).set_params(n_clusters=k).fit(A).labels_
+            smallest[k] = int(np.bincount(lab, minlength=k).min())
+            log_w = np.log(max(within_dispersion(A, lab), 1e-300))
+            log_ref = np.array([np.log(max(within_dispersion(R, clone(base).set_params(n_clusters=k).fit(R).labels_),
+                                           1e-300)) for R in refs])
+            gap[k] = float(log_ref.mean() - log_w)
+            se[k] = float(log_ref.std() * np.sqrt(1.0 + 1.0 / self.n_references))
+        self.gap_se_ = se
+        self.min_sizes_ = smallest
+        ok = [k for k in ks if smallest[k] >= self.min_cluster_size]
+        if not ok:
+            raise ValueError(f"k_selection (gap statistic): every K in [{ks[0]}, {ks[-1]}] leaves a cluster smaller "
+                             f"than min_cluster_size = {self.min_cluster_size} (smallest sizes {smallest})")
+        for k, k1 in zip(ok[:-1], ok[1:]):
+            if gap[k] >= gap[k1] - se[k1]:
+                return gap, k
+        return gap, ok[-1]
 
 
 class FixedK(KSelector):

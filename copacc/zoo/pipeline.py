@@ -11,7 +11,10 @@
    errors at training time; the paper's overview says the regressor is "conditioned on ... the
    predicted cluster label", its equation uses the true one).
 
-``predict(X)`` returns ``a*_{ŷ} + r̂(x, ŷ)`` with ``ŷ`` the classifier's label.
+``predict(X)`` returns ``a*_{ŷ} + r̂(x, ŷ)`` with ``ŷ`` the classifier's label (``prediction="hard"``,
+the paper's), or the classifier-probability-weighted mixture ``Σ_k p_k(x) (a*_k + r̂(x, k))``
+(``prediction="soft"``: the expected profile under the classifier's belief, which hedges between
+clusters where the context is ambiguous instead of committing to one centroid).
 
 A classifier that reads the raw pre-manoeuvre signals (``_copacc_input = "windows"``, e.g. the
 ROCKET-family classifier) gets the EventSet's context windows, passed as ``windows=`` (N, C, T) to
@@ -92,15 +95,19 @@ class HybridProfilePredictor(BaseProfilePredictor):
         ``fit(X, R, labels=...)`` / ``predict(X, labels=...)``.
     train_labels : {"true", "predicted"}
         Labels the decoder is trained with.
+    prediction : {"hard", "soft"}
+        ``hard``: centroid + residual of the classifier's label (the paper); ``soft``: the mixture of
+        every cluster's centroid + residual weighted by the classifier's probabilities.
     """
 
     def __init__(self, clusterer: object, k_selection: object, classifier: object, decoder: object,
-                 train_labels: str = "true") -> None:
+                 train_labels: str = "true", prediction: str = "hard") -> None:
         self.clusterer = clusterer
         self.k_selection = k_selection
         self.classifier = classifier
         self.decoder = decoder
         self.train_labels = train_labels
+        self.prediction = prediction
 
     @property
     def uses_windows(self) -> bool:
@@ -127,6 +134,8 @@ class HybridProfilePredictor(BaseProfilePredictor):
         t = time.perf_counter()
         if self.train_labels not in ("true", "predicted"):
             raise ValueError(f"train_labels = {self.train_labels!r} is invalid: expected 'true' or 'predicted'")
+        if self.prediction not in ("hard", "soft"):
+            raise ValueError(f"prediction = {self.prediction!r} is invalid: expected 'hard' or 'soft'")
         Xc = self._clf_input(X, windows)
         if clusters is None:
             self.k_selection_ = selector_for(self.k_selection, self.clusterer)
@@ -192,5 +201,14 @@ class HybridProfilePredictor(BaseProfilePredictor):
         return self.centroids_[self.predict_labels(X, windows)]
 
     def _predict(self, X: np.ndarray, windows: Any = None) -> np.ndarray:
-        lab = np.asarray(self.classifier_.predict(self._clf_input(X, windows)), int)
+        Xc = self._clf_input(X, windows)
+        if self.prediction == "soft":
+            P = np.asarray(self.classifier_.predict_proba(Xc), float)            # (M, K') over classes_
+            out = np.zeros((len(X), self.centroids_.shape[1]))
+            for j, k in enumerate(np.asarray(self.classifier_.classes_, int)):
+                lab = np.full(len(X), k)
+                out += P[:, j:j + 1] * (self.centroids_[k]
+                                        + np.asarray(self.decoder_.predict(X, labels=lab)).reshape(len(X), -1))
+            return out                                                          # (M, L)
+        lab = np.asarray(self.classifier_.predict(Xc), int)
         return self.centroids_[lab] + np.asarray(self.decoder_.predict(X, labels=lab)).reshape(len(X), -1)

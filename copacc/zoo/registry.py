@@ -25,7 +25,7 @@ Tags
 Examples
 --------
 >>> [c.name for c in components("k_selection")]
-['silhouette_stability', 'best_silhouette', 'bic', 'fixed']
+['silhouette_stability', 'best_silhouette', 'bic', 'gap', 'fixed']
 >>> get("predictor", "hybrid").tags["paper"]
 True
 >>> sorted({c.slot for c in REGISTRY})
@@ -116,6 +116,8 @@ REGISTRY: tuple[Component, ...] = (
     _c("silhouette_stability", "k_selection", _Z + "k_selection.SilhouetteStability", {"k_max": 4}, paper=True),
     _c("best_silhouette", "k_selection", _Z + "k_selection.BestSilhouette", {"k_max": 4}),
     _c("bic", "k_selection", _Z + "k_selection.BicSelection", {"k_max": 4}),
+    _c("gap", "k_selection", _Z + "k_selection.GapStatistic", {"k_max": 4, "n_references": 3, "min_cluster_size": 1,
+                                                               "random_state": 0}),
     _c("fixed", "k_selection", _Z + "k_selection.FixedK", {"k": 2}),
     # --- classifiers (conf/model/classifier/)
     _c("random_forest", "classifier", _SK + "ensemble.RandomForestClassifier",
@@ -133,6 +135,7 @@ REGISTRY: tuple[Component, ...] = (
     _c("ridge", "decoder", _Z + "basic_decoders.RidgeDecoder"),
     _c("knn", "decoder", _Z + "basic_decoders.KnnDecoder"),
     _c("mlp", "decoder", _Z + "basic_decoders.MlpDecoder", {"max_iter": 50, "random_state": 0}),
+    _c("gpr", "decoder", _Z + "gp_decoder.GprDecoder", {"n_components": 2, "random_state": 0}, cost="slow"),
     _c("cnn1d", "decoder", _Z + "decoders.Cnn1dDecoder", {"max_epochs": 2, "n_augment": 1, "random_state": 0},
        paper=True, iterative=True, requires="torch", cost="slow"),
     _c("cnn1d_soft_dtw", "decoder", _Z + "decoders.Cnn1dDecoder",

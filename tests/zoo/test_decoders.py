@@ -24,6 +24,7 @@ import copacc.zoo.basic_decoders as basic_decoders
 import copacc.zoo.decoders as decoders
 from copacc.zoo.basic_decoders import CentroidDecoder, KnnDecoder, MlpDecoder, RidgeDecoder
 from copacc.zoo.decoders import Cnn1dDecoder, augment_residuals, soft_dtw, soft_dtw_divergence
+from copacc.zoo.gp_decoder import GprDecoder
 from copacc.zoo.monitor import monitoring
 from tests.conftest import ROOT
 
@@ -110,10 +111,10 @@ def _light() -> list:
 
 def _all_fast() -> list:
     return _light() + [Cnn1dDecoder(max_epochs=2, n_augment=1),
-                       Cnn1dDecoder(max_epochs=2, n_augment=1, loss="soft_dtw")]
+                       Cnn1dDecoder(max_epochs=2, n_augment=1, loss="soft_dtw"), GprDecoder(n_components=2, random_state=0)]
 
 
-_IDS = ["centroid", "ridge", "knn", "mlp", "cnn1d", "cnn1d_soft_dtw"]
+_IDS = ["centroid", "ridge", "knn", "mlp", "cnn1d", "cnn1d_soft_dtw", "gpr"]
 
 
 @pytest.mark.filterwarnings("ignore::sklearn.exceptions.ConvergenceWarning")
@@ -159,6 +160,27 @@ def test_ridge_decoder_recovers_an_exactly_linear_residual_map() -> None:
     # a strong penalty shrinks towards the mean residual
     shrunk = RidgeDecoder(alpha=1e6).fit(X, R, lab).predict(X_new, lab_new)
     np.testing.assert_allclose(shrunk, np.tile(R.mean(axis=0), (10, 1)), atol=0.05 * np.abs(R).max())
+
+
+def test_gpr_decoder_learns_a_nonlinear_map_ridge_cannot_and_uses_the_label() -> None:
+    rng = np.random.default_rng(3)
+    N, L = 90, 20
+    X = rng.uniform(-2.0, 2.0, size=(N + 40, 2))
+    lab = rng.integers(0, 2, N + 40)
+    t = np.linspace(0.0, 1.0, L)
+    R = (np.sin(2.0 * X[:, :1]) + 0.6 * lab[:, None]) * np.sin(np.pi * t) + 0.01 * rng.standard_normal((N + 40, L))
+    fit_i, test_i = slice(0, N), slice(N, None)
+    gpr = GprDecoder(n_components=3, random_state=0).fit(X[fit_i], R[fit_i], lab[fit_i])
+    rmse = {name: float(np.sqrt(((d.predict(X[test_i], lab[test_i]) - R[test_i]) ** 2).mean()))
+            for name, d in (("gpr", gpr), ("ridge", RidgeDecoder(alpha=1e-6).fit(X[fit_i], R[fit_i], lab[fit_i])))}
+    assert rmse["gpr"] < 0.05 < 0.2 < rmse["ridge"]
+    # the label matters: swapping it moves the prediction by the label's offset, 0.6 sin(pi t)
+    swap = gpr.predict(X[test_i], 1 - lab[test_i]) - gpr.predict(X[test_i], lab[test_i])
+    np.testing.assert_allclose(swap, (0.6 * (1 - 2 * lab[test_i]))[:, None] * np.sin(np.pi * t), atol=0.08)
+    # seeded restarts are reproducible
+    again = GprDecoder(n_components=3, n_restarts_optimizer=1, random_state=0)
+    np.testing.assert_array_equal(clone(again).fit(X[fit_i], R[fit_i], lab[fit_i]).predict(X[test_i], lab[test_i]),
+                                  clone(again).fit(X[fit_i], R[fit_i], lab[fit_i]).predict(X[test_i], lab[test_i]))
 
 
 def test_knn_decoder_one_neighbour_returns_training_residuals_and_never_mixes_labels() -> None:

@@ -119,3 +119,22 @@ def test_k_selection_varies_the_pipeline_s_clusterer() -> None:
     assert selector_for(SilhouetteStability(clusterer=own), KMeansClusterer()).clusterer.linkage == "average"
     assert selector_for(BicSelection(), WardClusterer()).clusterer is None          # Ward has no BIC: own default
     assert isinstance(selector_for(BicSelection(), GaussianMixtureClusterer()).clusterer, GaussianMixtureClusterer)
+
+
+# ------------------------------------------------------------------------------ soft prediction
+
+def test_soft_prediction_is_the_probability_weighted_mixture_of_the_clusters() -> None:
+    from copacc.zoo.basic_decoders import RidgeDecoder
+    X, A, y = synthetic()
+    hard = _hybrid(decoder=RidgeDecoder()).fit(X, A)
+    soft = clone(hard).set_params(prediction="soft").fit(X, A)
+    P = soft.predict_cluster_proba(X)                                             # (N, K)
+    expected = sum(P[:, [k]] * soft.predict_with_labels(X, np.full(len(X), k)) for k in range(soft.k_))
+    np.testing.assert_allclose(soft.predict(X), expected, atol=1e-12)
+    # where the classifier is certain the two agree; where it hesitates, soft lies between the clusters
+    sure = P.max(axis=1) == 1.0
+    assert sure.sum() > 10 and (~sure).sum() > 0
+    np.testing.assert_allclose(soft.predict(X[sure]), hard.predict(X[sure]), atol=1e-12)
+    assert not np.allclose(soft.predict(X[~sure]), hard.predict(X[~sure]))
+    with pytest.raises(ValueError, match=r"prediction = 'mean' is invalid: expected 'hard' or 'soft'"):
+        clone(hard).set_params(prediction="mean").fit(X, A)

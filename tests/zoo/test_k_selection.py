@@ -121,3 +121,35 @@ def test_k_selection_config_holds_exactly_the_constructor_arguments(path: Path) 
     assert set(cfg) == set(inspect.signature(cls.__init__).parameters) - {"self"}
     assert path.read_text().startswith("# ")
     assert cls(**cfg).get_params() == {**cls().get_params(), **cfg}
+
+
+# ----------------------------------------------------------------------------------- gap statistic
+
+def test_gap_statistic_finds_the_blobs_and_its_scores_are_gaps() -> None:
+    from copacc.zoo.k_selection import GapStatistic, within_dispersion
+    A = blobs(k=4, n=25)
+    sel = GapStatistic(k_max=7, n_references=10, random_state=0).fit(A)
+    assert sel.k_ == 4 and sorted(sel.scores_) == [2, 3, 4, 5, 6, 7]
+    assert sel.scores_[4] > sel.scores_[3] + 0.5                    # two blobs merged is far worse
+    assert sel.gap_se_[4] > 0
+    # a ratio of dispersions: the same gaps in other units and at another origin (references follow the data)
+    moved = GapStatistic(k_max=7, n_references=10, random_state=0).fit(1000.0 * A - 7.0)
+    assert moved.scores_ == pytest.approx(sel.scores_, rel=1e-9)
+    assert within_dispersion(A, np.zeros(len(A), int)) == pytest.approx(((A - A.mean(0)) ** 2).sum())
+    assert GapStatistic(k_max=7, n_references=10, random_state=0).select(A) == 4   # seeded: reproducible
+    # on one Gaussian cloud there is no structure: the smallest K of the range
+    rng = np.random.default_rng(1)
+    assert GapStatistic(k_max=6, n_references=10, random_state=0).select(rng.standard_normal((100, 5))) == 2
+
+
+def test_gap_statistic_skips_a_k_that_leaves_a_tiny_cluster() -> None:
+    from copacc.zoo.k_selection import GapStatistic
+    A = np.vstack([blobs(k=3, n=20), 3.0 * np.ones((2, 6)) * [[-1], [-1.05]]])   # 3 blobs + a 2-point outlier pair
+    free = GapStatistic(k_max=6, n_references=10, min_cluster_size=1, random_state=0).fit(A)
+    assert free.k_ == 4 and free.min_sizes_[4] == 2                 # the pair is a cluster of its own
+    strict = GapStatistic(k_max=6, n_references=10, min_cluster_size=5, random_state=0).fit(A)
+    assert strict.k_ == 3 and strict.min_sizes_[3] >= 5
+    with pytest.raises(ValueError, match=r"every K in \[2, 3\] leaves a cluster smaller than min_cluster_size = 50"):
+        GapStatistic(k_max=3, n_references=3, min_cluster_size=50).fit(A)
+    with pytest.raises(ValueError, match=r"k_selection.n_references = 1 is invalid"):
+        GapStatistic(n_references=1).fit(A)
