@@ -20,7 +20,7 @@ TORCH_FIND_LINKS ?=
 install_torch = $(1)/bin/pip install --quiet --no-deps --require-hashes --no-index -r $(VENV)/torch.lock 2>/dev/null \
   || $(1)/bin/pip install --quiet --no-deps --require-hashes --index-url $(TORCH_INDEX) -r $(VENV)/torch.lock
 
-.PHONY: run test test-slow test-all results docs bench bench-fleet lock check-lowest venv deps unlocked clean
+.PHONY: run test test-slow test-all results crossover docs bench bench-fleet lock check-lowest venv deps unlocked clean
 
 venv: $(STAMP)
 
@@ -57,6 +57,11 @@ test-all: $(STAMP)
 # default twin, then docs/results.md and the README's headline table from the MLflow store.
 results: $(STAMP)
 	$(PY) -m copacc.cli.results
+
+# The crossover: the hybrids against GPR, ridge and the MLP over the twin's latent-intent level (5 levels
+# x 3 seeds, protocol cv); then docs/crossover.md and the README's crossover block from the MLflow store.
+crossover: $(STAMP)
+	$(PY) -m copacc.cli.crossover
 
 # Rewrite the generated blocks of README.md and docs/*.md from the default twin (copacc.run.docs).
 docs: $(STAMP)
