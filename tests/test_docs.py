@@ -55,3 +55,20 @@ def test_the_readme_results_table_is_the_one_of_the_results_page() -> None:
     head = _table(readme[readme.index(_START) + len(_START): readme.index(_END)])
     page = _table(PAGES["docs/results.md"])
     assert head and all(page.get(k) == v for k, v in head.items() if not k[1].startswith("Δ"))
+
+
+def test_the_readme_crossover_block_is_the_crossover_page_s() -> None:
+    """The README's crossover verdicts are lines of docs/crossover.md and its figure exists; the page's
+    tables agree with the CSV tables written beside it (all three from one run of the command)."""
+    import pandas as pd
+    start, end = "<!-- crossover:headline -->", "<!-- /crossover:headline -->"
+    readme = PAGES["README.md"]
+    block = readme[readme.index(start) + len(start): readme.index(end)]
+    page = (ROOT / "docs" / "crossover.md").read_text()
+    verdicts = [line for line in block.splitlines() if line.startswith("- latent sd")]
+    assert verdicts and all(v in page.splitlines() for v in verdicts)
+    assert (ROOT / "docs" / "crossover" / "crossover.png").is_file() and "docs/crossover/crossover.png" in block
+    est = pd.read_csv(ROOT / "docs" / "crossover" / "estimates.csv")
+    for _, r in est.iterrows():
+        assert (f"| {r['level']:g} | {r['config']} | {r['n_events']} ({r['n_datasets']}) | {r['mse']:.3f} "
+                f"[{r['mse low']:.3f}, {r['mse high']:.3f}] |") in page

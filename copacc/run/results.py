@@ -196,8 +196,9 @@ def write_results(docs: Path = Path("docs"), readme: Path | None = Path("README.
         "",
         "## Speed",
         "",
-        f"{n_cfg} configurations × {n_folds} folds × {n_rep} repeats (plus one refit each) on this 2-core "
-        f"machine, joblib launcher with 2 processes: **{elapsed:.0f} s** wall time for the sweep"
+        f"{len(jobs)} configurations ({n_cfg} finished) × {n_folds} folds × {n_rep} repeats (plus one refit each) "
+        f"on this 2-core machine, joblib launcher with 2 processes: **{elapsed:.0f} s** wall time for the sweep, "
+        f"{_cache_state(sel.finished)}; {_dominant(jobs, sel.finished)}"
         + (" (with reused runs the sweep trains only what is new)" if (jobs["status"] == "REUSED").any() else "")
         + ". Per job (seconds, from the sweep's jobs table):",
         "",
@@ -215,6 +216,22 @@ def write_results(docs: Path = Path("docs"), readme: Path | None = Path("README.
                  "details in [docs/results.md](docs/results.md))")
         readme.write_text(replace_block(readme.read_text(), block))
     return out
+
+
+def _cache_state(finished: pd.DataFrame) -> str:
+    """Whether the sweep simulated its data (cold cache) or found them cached, from the runs' data time."""
+    t = finished.get("metrics.time/data_s", pd.Series(dtype=float)).max()
+    return "the twin simulated in the sweep (cold cache)" if t > 5 else "the data from the cache"
+
+
+def _dominant(jobs: pd.DataFrame, finished: pd.DataFrame) -> str:
+    """What dominates the sweep's time, in words."""
+    total = float(jobs["seconds"].sum())
+    top = jobs.sort_values("seconds", ascending=False).head(5)
+    fp = finished.get("metrics.time/fit_predict_s", pd.Series(dtype=float)).sum()
+    return (f"the five slowest jobs ({', '.join(lab.split(' · ')[0] for lab in top['label'])}) take "
+            f"{top['seconds'].sum() / total:.0%} of the {total:.0f} job-seconds, and fitting and predicting the "
+            f"splits {fp / total:.0%} of all of them")
 
 
 def _speed_table(jobs: pd.DataFrame, finished: pd.DataFrame) -> list[str]:

@@ -285,7 +285,7 @@ EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {}
 
 
 @pytest.mark.filterwarnings("ignore")
-@pytest.mark.parametrize("dec", _all_fast(), ids=_IDS)
+@pytest.mark.parametrize("dec", _all_fast()[:-1], ids=_IDS[:-1])   # GprDecoder (cost: slow): test_estimator_checks
 def test_sklearn_estimator_checks(dec) -> None:
     expected = EXPECTED_FAILED_CHECKS.get(type(dec).__name__, {})
     results = check_estimator(dec, on_fail=None, on_skip=None, expected_failed_checks=expected)
