@@ -276,15 +276,44 @@ def _tables(est: pd.DataFrame, cmp: pd.DataFrame, n_pairs: int) -> list[str]:
     return lines
 
 
+def pivot(est: pd.DataFrame, metric: str) -> list[str]:
+    """A compact Markdown table of ``metric``: one row per configuration, one column per level."""
+    levels = sorted(est["level"].unique())
+    order = list(dict.fromkeys([*[c for c in CONFIGS if c in set(est["config"])], *est["config"]]))
+    e = est.set_index(["config", "level"])
+    lines = [f"| {_TITLES[metric]} | " + " | ".join(f"sd {v:g}" for v in levels) + " |",
+             "|---|" + "---|" * len(levels)]
+    for c in order:
+        cells = [(_fmt(e.loc[(c, v)], metric) if (c, v) in e.index else "") for v in levels]
+        lines.append(f"| {c} | " + " | ".join(cells) + " |")
+    return lines
+
+
 def verdicts(cmp: pd.DataFrame, metrics: Sequence[str] = METRICS) -> list[str]:
-    """Per metric and level: does some hybrid beat every regressor, lose to one, or tie?"""
+    """Per metric and level: which hybrid beats every regressor, which pairs are significant, the rest tie.
+
+    Examples
+    --------
+    >>> cmp = pd.DataFrame({"level": 0.3, "metric": "mse", "hybrid": ["h", "h"], "regressor": ["a", "b"],
+    ...                     "verdict": ["hybrid better", "tie"]})
+    >>> verdicts(cmp, ("mse",))
+    ['latent sd 0.3, mse: no hybrid beats every regressor; better: h < a; the other pairs tie']
+    """
     out = []
     cmp = cmp[cmp["metric"].isin(list(metrics))].assign(order=lambda d: d["metric"].map(list(metrics).index))
     for (_, lev, m), g in cmp.groupby(["order", "level", "metric"], sort=True):
-        beats = [h for h, gh in g.groupby("hybrid") if (gh["verdict"] == "hybrid better").all()]
-        loses = sorted({f"{r['hybrid']} < {r['regressor']}" for _, r in g.iterrows() if r["verdict"] == "regressor better"})
-        word = (f"{' and '.join(beats)} beat(s) every regressor" if beats else "no hybrid beats every regressor")
-        out.append(f"latent sd {lev:g}, {m}: {word}" + (f"; significantly worse: {', '.join(loses)}" if loses else ""))
+        beats = [h for h, gh in g.groupby("hybrid", sort=False) if (gh["verdict"] == "hybrid better").all()]
+        won = [f"{r['hybrid']} < {r['regressor']}" for _, r in g.iterrows() if r["verdict"] == "hybrid better"
+               and r["hybrid"] not in beats]
+        lost = [f"{r['hybrid']} > {r['regressor']}" for _, r in g.iterrows() if r["verdict"] == "regressor better"]
+        head = (f"{' and '.join(beats)} {'beats' if len(beats) == 1 else 'beat'} every regressor" if beats
+                else "no hybrid beats every regressor")
+        parts = [head] + ([f"better: {', '.join(won)}"] if won else []) + \
+            ([f"significantly worse: {', '.join(lost)}"] if lost else [])
+        n_sig = len(won) + len(lost) + sum((g["hybrid"] == h).sum() for h in beats)
+        if n_sig < len(g):
+            parts.append("the other pairs tie" if n_sig else "every pair ties")
+        out.append(f"latent sd {lev:g}, {m}: " + "; ".join(parts))
     return out
 
 
@@ -332,12 +361,14 @@ def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("READM
         *(f"- not finished: {r.label} ({r.status}) {r.error}" for r in col.not_finished.itertuples()), "",
         f"![crossover](crossover/{fig.name})", "",
         "## Verdicts", "", *(f"- {v}" for v in verdicts(cmp)), "",
+        *pivot(est, "mse"), "", *pivot(est, "peak_accel_err"), "", *pivot(est, "w1_peak"), "",
         "## Numbers", "", *_tables(est, cmp, len(hybrids) * len(regressors)), "",
     ]
     page = docs / "crossover.md"
     page.write_text("\n".join(lines))
     if readme is not None and readme.is_file():
-        head = [f"![crossover](docs/crossover/{fig.name})", "", *(f"- {v}" for v in verdicts(cmp, ("mse", "w1_peak"))), "",
+        head = [f"![crossover](docs/crossover/{fig.name})", "", *pivot(est, "mse"), "", *pivot(est, "w1_peak"), "",
+                *(f"- {v}" for v in verdicts(cmp, ("mse", "w1_peak"))), "",
                 f"Numbers, intervals and every paired test: [docs/crossover.md](docs/crossover.md) "
                 "(`python -m copacc.cli.crossover`)."]
         readme.write_text(replace_block(readme.read_text(), "\n".join(head), _START, _END))

@@ -40,8 +40,8 @@ def test_summary_estimates_intervals_and_regression_to_the_mean() -> None:
     assert set(cmp["verdict"]) == {"hybrid better"}
     assert c.loc[(0.0, "mse"), "diff"] == pytest.approx(-0.15, abs=0.01) and c.loc[(0.0, "mse"), "p_holm"] < 1e-6
     assert c.loc[(0.6, "w1_peak"), "diff high"] < 0                               # paired bootstrap excludes 0
-    assert verdicts(cmp, ("mse",)) == ["latent sd 0, mse: hyb beat(s) every regressor",
-                                       "latent sd 0.6, mse: hyb beat(s) every regressor"]
+    assert verdicts(cmp, ("mse",)) == ["latent sd 0, mse: hyb beats every regressor",
+                                       "latent sd 0.6, mse: hyb beats every regressor"]
 
 
 def test_a_tie_and_a_loss_are_called_so() -> None:
@@ -53,7 +53,10 @@ def test_a_tie_and_a_loss_are_called_so() -> None:
     c = cmp.set_index(["level", "metric"])
     assert c.loc[(0.0, "peak_accel_err"), "verdict"] == "regressor better"
     assert c.loc[(0.0, "mse"), "p_holm"] > 0.05 and c.loc[(0.0, "mse"), "verdict"] == "tie"
-    assert "significantly worse: hyb < reg" in verdicts(cmp, ("peak_accel_err",))[0]
+    assert verdicts(cmp, ("peak_accel_err", "mse"))[:3] == [
+        "latent sd 0, peak_accel_err: no hybrid beats every regressor; significantly worse: hyb > reg",
+        "latent sd 0.6, peak_accel_err: no hybrid beats every regressor; significantly worse: hyb > reg",
+        "latent sd 0, mse: no hybrid beats every regressor; every pair ties"]
 
 
 def test_wasserstein_interval_is_paired_on_the_same_events() -> None:
