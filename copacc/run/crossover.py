@@ -355,7 +355,8 @@ def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("READM
         "bootstrap intervals over events stratified by data set. W1 is the Wasserstein-1 distance between "
         "the predicted and the true peak accelerations of the override events (per data set, averaged); "
         "the spread ratio is sd(predicted peaks) / sd(true peaks) per data set, averaged (below 1: regression "
-        "to the mean).", "",
+        "to the mean). A resampled W1 is biased upwards (resampling adds sampling noise to a distance), so "
+        "its percentile interval sits mostly above the estimate; the paired W1 differences are less affected.", "",
         f"{col.n_jobs} jobs, {len(col.not_finished)} not finished; the sweep took {elapsed:.0f} s on this "
         "2-core machine (joblib, 2 processes, data sets simulated in the sweep when not cached).", "",
         *(f"- not finished: {r.label} ({r.status}) {r.error}" for r in col.not_finished.itertuples()), "",
