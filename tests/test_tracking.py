@@ -240,3 +240,27 @@ def test_setup_concurrent_processes(fresh_store: Path) -> None:
     tracking.setup("race")
     exps = MlflowClient(tracking.tracking_uri()).search_experiments()
     assert sorted(e.name for e in exps) == ["Default", "race"]
+
+
+def test_a_dataset_input_is_logged_under_the_store_lock(store: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """MLflow's SQL store checks for a data set, then inserts it: two sweep jobs logging the same one at
+    once fail on its UNIQUE constraint (seen in a 75-job sweep). copacc holds the store lock meanwhile."""
+    import fcntl
+    held = []
+    real = mlflow.log_input
+
+    def probe(ds, context=None):
+        with open(store / ".copacc-setup.lock", "a+") as fh:          # another holder would block here
+            try:
+                fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                fcntl.flock(fh, fcntl.LOCK_UN)
+                held.append(False)
+            except BlockingIOError:
+                held.append(True)
+        return real(ds, context=context)
+
+    monkeypatch.setattr(mlflow, "log_input", probe)
+    frame = pd.DataFrame({"trip": ["a", "b"], "x": [1.0, 2.0]})
+    with tracking.start_run("datasets"):
+        tracking.log_dataset(frame, "twin-test", "0" * 40, "data/cache/x")
+    assert held == [True]

@@ -415,4 +415,8 @@ def log_dataset(frame: Any, name: str, digest: str, source: str, context: str = 
     with warnings.catch_warnings():     # MLflow registers its local-file source class twice: harmless
         warnings.filterwarnings("ignore", message="The specified dataset source can be interpreted in multiple ways")
         ds = from_pandas(frame, source=source, name=name, digest=digest[:36], targets=targets)
-    mlflow.log_input(ds, context=context)
+    from copacc.tracking.store import _store_lock
+    # MLflow's SQL store checks whether the data set exists, then inserts it: two sweep jobs logging the
+    # same data set at once both insert, and one fails on the UNIQUE constraint — serialise them
+    with _store_lock():
+        mlflow.log_input(ds, context=context)
