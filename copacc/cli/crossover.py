@@ -5,6 +5,9 @@ Usage::
     python -m copacc.cli.crossover               # sweep (reusing finished runs), then docs/crossover.md + README
     python -m copacc.cli.crossover --no-sweep    # only rewrite the page from the store
     python -m copacc.cli.crossover --seeds 0,1,2,3,4 --levels 0,0.3,0.6
+    python -m copacc.cli.crossover --repair      # re-run the jobs of the newest sweep that did not finish,
+                                                 # then write the page from the sweep and its repairs
+    python -m copacc.cli.crossover --no-sweep --parent ID1,ID2   # the page from given sweeps (oldest first)
 
 See :mod:`copacc.run.crossover`.
 """
@@ -20,22 +23,30 @@ __all__ = ["main"]
 
 def main(argv: list[str] | None = None) -> Path:
     """Command line (see module docstring); returns the page written."""
-    from copacc.run.crossover import LEVELS, SEEDS, run_crossover, write_crossover
+    from copacc.run.crossover import LEVELS, SEEDS, repair_sweep, run_crossover, write_crossover
     ap = argparse.ArgumentParser(description="Sweep the twin's latent intent and write docs/crossover.md.")
     ap.add_argument("--no-sweep", action="store_true", help="do not run the sweep; use the newest one in the store")
     ap.add_argument("--seeds", default=SEEDS, help=f"twin seeds (data sets) per level (default: {SEEDS})")
     ap.add_argument("--levels", default=",".join(map(str, LEVELS)),
                     help="values of twin.driver.intent_latent_sd, comma-separated")
+    ap.add_argument("--repair", action="store_true",
+                    help="re-run only the jobs of the newest sweep that did not finish, one single-job sweep each")
+    ap.add_argument("--parent", default="latest",
+                    help="with --no-sweep: the sweep(s) to read, comma-separated run ids, oldest first")
     ap.add_argument("--docs", type=Path, default=Path("docs"))
     ap.add_argument("--readme", type=Path, default=Path("README.md"))
     ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    if not args.no_sweep:
+    log = logging.getLogger("copacc.crossover")
+    parents = args.parent.split(",")
+    if args.repair:
+        parents = repair_sweep(parents[-1], extra=args.overrides)
+    elif not args.no_sweep:
         levels = [float(v) for v in args.levels.split(",")]
         run_crossover(levels=levels, seeds=args.seeds, extra=args.overrides)
-    page = write_crossover(args.docs, args.readme)
-    logging.getLogger("copacc.crossover").info("written %s (figure and tables in %s)", page, args.docs / "crossover")
+    page = write_crossover(args.docs, args.readme, parents=parents)
+    log.info("written %s (figure and tables in %s)", page, args.docs / "crossover")
     return page
 
 

@@ -47,7 +47,8 @@ import numpy as np
 import pandas as pd
 
 __all__ = ["LEVELS", "SEEDS", "CONFIGS", "HYBRIDS", "REGRESSORS", "EXPERIMENT", "crossover_command", "run_crossover",
-           "level_of", "collect", "summarise", "wasserstein_interval", "write_crossover"]
+           "level_of", "collect", "repair_commands", "repair_sweep", "summarise", "wasserstein_interval", "pivot", "verdicts",
+           "write_crossover"]
 
 _log = logging.getLogger("copacc.crossover")
 
@@ -99,23 +100,43 @@ def _config_of(label: str) -> str:
 
 @dataclass
 class Collected:
-    """Per-event override values of every finished run of the sweep, and what did not finish."""
+    """Per-event override values of every finished run of the sweep(s), and what did not finish."""
 
-    events: pd.DataFrame       #: level, config, stratum, trip, event, mse, peak_accel_err, peak_true, peak_pred
+    events: pd.DataFrame       #: level, config, stratum, run_id, trip, event, mse, peak_accel_err, peak_true, peak_pred
     not_finished: pd.DataFrame  #: label, status, error
-    parent_run_id: str | None
+    parent_run_ids: list[str]
     n_jobs: int
 
 
-def collect(experiment: str = EXPERIMENT, parent: str = "latest") -> Collected:
-    """Read the sweep's runs and their per-event tables from the store (override events only)."""
+def _job_key(r: pd.Series) -> tuple[str, float, str]:
+    return _config_of(r["label"]), level_of(r.get("tags.job_overrides", "") or ""), str(r.get("params.seed", ""))
+
+
+def collect(experiment: str = EXPERIMENT, parents: Sequence[str] = ("latest",)) -> Collected:
+    """Read the runs of one sweep, or of a sweep and the sweeps that re-ran its failed jobs
+    (``parents``, oldest first: a job's newest FINISHED run counts), and their per-event tables
+    (override events only). A job that finished in none of them is listed as not finished."""
     from copacc import tracking
     from copacc.data.profiles import descriptors
     from copacc.run.leaderboard import select_runs
-    sel = select_runs(experiment, parent)
+    runs = tracking.runs_frame(experiment).set_index("run_id")
+    finished: dict[tuple, pd.Series] = {}
+    failed: dict[tuple, pd.Series] = {}
+    pids = []
+    for parent in parents:
+        sel = select_runs(experiment, parent)
+        pids.append(sel.parent_run_id)
+        for _, r in sel.finished.iterrows():
+            finished[_job_key(r)] = r
+        for _, r in sel.not_finished.iterrows():
+            info = runs.loc[r["run_id"]] if r["run_id"] in runs.index else pd.Series(dtype=object)
+            key = _job_key(pd.concat([r, info]))
+            failed[key] = r
+    not_finished = pd.DataFrame([r for k, r in failed.items() if k not in finished],
+                                columns=["run_id", "label", "status", "error"])
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        for _, r in sel.finished.iterrows():
+        for key, r in finished.items():
             rid = r["run_id"]
             pred = pd.read_csv(tracking.download_artifact(rid, "tables/predictions.csv", Path(tmp) / rid))
             prof = pd.read_parquet(tracking.download_artifact(rid, "tables/profiles.parquet", Path(tmp) / rid))
@@ -128,14 +149,42 @@ def collect(experiment: str = EXPERIMENT, parent: str = "latest") -> Collected:
             per = pred.groupby(["trip", "event"])[["mse", "peak_accel_err"]].mean()      # mean over repeats
             pk = peaks.groupby(["trip", "event"]).mean()
             df = per.join(pk).reset_index()
+            df.insert(0, "run_id", rid)
             df.insert(0, "stratum", r["stratum"])
-            df.insert(0, "config", _config_of(r["label"]))
-            df.insert(0, "level", level_of(r.get("tags.job_overrides", "") or ""))
+            df.insert(0, "config", key[0])
+            df.insert(0, "level", key[1])
             rows.append(df)
     events = pd.concat(rows, ignore_index=True) if rows else pd.DataFrame(
-        columns=["level", "config", "stratum", "trip", "event", "mse", "peak_accel_err", "peak_true", "peak_pred"])
-    n_jobs = len(sel.finished) + len(sel.not_finished)
-    return Collected(events, sel.not_finished, sel.parent_run_id, n_jobs)
+        columns=["level", "config", "stratum", "run_id", "trip", "event", "mse", "peak_accel_err", "peak_true",
+                 "peak_pred"])
+    return Collected(events, not_finished, [p for p in pids if p], len(finished) + len(not_finished))
+
+
+def repair_commands(experiment: str = EXPERIMENT, parent: str = "latest") -> list[list[str]]:
+    """One single-job multirun per job of the sweep that did not finish (its own overrides)."""
+    from copacc import tracking
+    from copacc.run.leaderboard import select_runs
+    sel = select_runs(experiment, parent)
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = pd.read_csv(tracking.download_artifact(sel.parent_run_id, "tables/jobs.csv", Path(tmp)))
+    bad = jobs[~jobs["status"].isin(["FINISHED", "REUSED"])]
+    return [[sys.executable, "-m", "copacc.cli.train", "--multirun", *str(o).split(), "hydra/launcher=joblib",
+             "hydra.launcher.n_jobs=1"] for o in bad["overrides"]]
+
+
+def repair_sweep(parent: str = "latest", experiment: str = EXPERIMENT, extra: Sequence[str] = ()) -> list[str]:
+    """Re-run the jobs of sweep ``parent`` that did not finish; returns the sweeps to read, oldest first."""
+    from copacc.run.leaderboard import select_runs
+    main_id = select_runs(experiment, parent).parent_run_id
+    parents = [main_id]
+    cmds = repair_commands(experiment, main_id)
+    _log.info("%d job(s) of sweep %s to re-run", len(cmds), main_id)
+    for cmd in cmds:
+        subprocess.run([*cmd, *extra], check=False)
+        pid = select_runs(experiment, "latest").parent_run_id
+        if pid not in parents:
+            parents.append(pid)
+    return parents
 
 
 def _w1_by_stratum(g: pd.DataFrame) -> float:
@@ -319,12 +368,12 @@ def verdicts(cmp: pd.DataFrame, metrics: Sequence[str] = METRICS) -> list[str]:
 
 def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
                     experiment: str = EXPERIMENT, hybrids: Sequence[str] = HYBRIDS,
-                    regressors: Sequence[str] = REGRESSORS) -> Path:
+                    regressors: Sequence[str] = REGRESSORS, parents: Sequence[str] = ("latest",)) -> Path:
     """Write ``docs/crossover.md``, ``docs/crossover/`` and the README block from the newest sweep."""
     from copacc import tracking
     from copacc.run.identity import code_digest
     from copacc.run.results import replace_block
-    col = collect(experiment)
+    col = collect(experiment, parents)
     if col.events.empty:
         raise ValueError(f"the newest sweep of experiment {experiment!r} has no finished run")
     est, cmp = summarise(col.events, hybrids, regressors)
@@ -333,14 +382,16 @@ def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("READM
     est.to_csv(out / "estimates.csv", index=False)
     cmp.to_csv(out / "comparisons.csv", index=False)
     fig = plot_crossover(est, out / "crossover.png", hybrids)
-    runs = tracking.runs_frame(experiment)
-    parent = runs[runs["run_id"] == col.parent_run_id].iloc[0]
-    elapsed = (parent["end_time"] - parent["start_time"]).total_seconds()
+    runs = tracking.runs_frame(experiment).set_index("run_id")
+    elapsed = sum((runs.loc[p, "end_time"] - runs.loc[p, "start_time"]).total_seconds() for p in col.parent_run_ids)
+    sweeps = f"sweep `{col.parent_run_ids[0]}`" + (
+        f" and the sweep(s) re-running its failed jobs {', '.join(f'`{p}`' for p in col.parent_run_ids[1:])}"
+        if len(col.parent_run_ids) > 1 else "")
     seeds = col.events.groupby("level")["stratum"].nunique().min()
     lines = [
         "# The crossover: when does the hybrid beat regression?", "",
         f"Generated by `python -m copacc.cli.crossover` on {_dt.date.today().isoformat()} from the MLflow store "
-        f"(experiment `{experiment}`, sweep `{col.parent_run_id}`, code digest `{code_digest()}`). Do not edit: "
+        f"(experiment `{experiment}`, {sweeps}; code digest `{code_digest()}`). Do not edit: "
         "rerun the command (`--no-sweep` rewrites the page from the store).", "",
         f"**Design.** `{KEY}` ∈ {{{', '.join(f'{v:g}' for v in sorted(col.events['level'].unique()))}}} (how much "
         f"of the driver's urgency the context hides; docs/twin-realism.md) × {seeds} twin seeds (data sets) × "
@@ -357,7 +408,8 @@ def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("READM
         "the spread ratio is sd(predicted peaks) / sd(true peaks) per data set, averaged (below 1: regression "
         "to the mean). A resampled W1 is biased upwards (resampling adds sampling noise to a distance), so "
         "its percentile interval sits mostly above the estimate; the paired W1 differences are less affected.", "",
-        f"{col.n_jobs} jobs, {len(col.not_finished)} not finished; the sweep took {elapsed:.0f} s on this "
+        f"{col.n_jobs} jobs, {len(col.not_finished)} not finished; the sweep{'s' if len(col.parent_run_ids) > 1 else ''} "
+        f"took {elapsed:.0f} s on this "
         "2-core machine (joblib, 2 processes, data sets simulated in the sweep when not cached).", "",
         *(f"- not finished: {r.label} ({r.status}) {r.error}" for r in col.not_finished.itertuples()), "",
         f"![crossover](crossover/{fig.name})", "",
@@ -373,8 +425,8 @@ def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("READM
                 f"Numbers, intervals and every paired test: [docs/crossover.md](docs/crossover.md) "
                 "(`python -m copacc.cli.crossover`)."]
         readme.write_text(replace_block(readme.read_text(), "\n".join(head), _START, _END))
-    if col.parent_run_id:
+    if col.parent_run_ids:                    # logged to the (first) sweep the page describes
         for p in sorted(out.iterdir()):
-            tracking.log_file(p, "crossover", run_id=col.parent_run_id)
-        tracking.log_file(page, "crossover", run_id=col.parent_run_id)
+            tracking.log_file(p, "crossover", run_id=col.parent_run_ids[0])
+        tracking.log_file(page, "crossover", run_id=col.parent_run_ids[0])
     return page

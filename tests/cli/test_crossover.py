@@ -61,3 +61,30 @@ def test_the_page_is_written_from_the_store_and_equals_the_runs(crossover, monke
     assert "old" not in body and body.endswith("<!-- /crossover:headline -->\nend\n")
     parent = runs[runs["tags.mlflow.parentRunId"].isna()].iloc[0]["run_id"]
     assert "crossover/estimates.csv" in tracking.list_artifacts(parent, "crossover")
+
+
+def test_a_repair_sweep_replaces_the_jobs_it_re_ran(crossover, monkeypatch) -> None:
+    """The page can be written from a sweep and a later one that re-ran some of its jobs: each job counts
+    once, with its newest finished run; a sweep without failures has nothing to repair."""
+    tmp, _ = crossover
+    monkeypatch.setenv("COPACC_MLRUNS", str(tmp / "mlruns"))
+    from copacc import tracking
+    from copacc.run.crossover import collect, repair_commands
+    from copacc.run.leaderboard import select_runs
+    first = select_runs("crossover", "latest").parent_run_id
+    assert repair_commands(parent=first) == []
+    env = {**os.environ, "COPACC_MLRUNS": str(tmp / "mlruns")}
+    cmd = crossover_command(levels=(0.6,), seeds="0", configs=(REG,),
+                            extra=[f"cache_dir={tmp}/cache", f"hydra.sweep.dir={tmp}/sweep2", *DATA,
+                                   "protocol.n_folds=3", "reuse=false"])
+    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    second = select_runs("crossover", "latest").parent_run_id
+    assert second != first
+    both = collect(parents=[first, second])
+    assert both.n_jobs == 4 and both.parent_run_ids == [first, second] and both.not_finished.empty
+    assert len(both.events.groupby(["level", "config"])) == 4
+    newer = tracking.runs_frame("crossover").query("`tags.mlflow.parentRunId` == @second").iloc[0]
+    row = both.events[(both.events["level"] == 0.6) & (both.events["config"] == REG)]
+    assert set(row["run_id"]) == {newer["run_id"]}                               # the re-run, not the first
+    assert row["mse"].mean() == pytest.approx(newer["metrics.test/override/mse"], rel=1e-9)
