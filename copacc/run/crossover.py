@@ -283,7 +283,7 @@ def plot_crossover(est: pd.DataFrame, path: Path, hybrids: Sequence[str] = HYBRI
 
     from copacc import plots
     fig, axes = plt.subplots(1, 3, figsize=(13.5, 4.0))
-    configs = list(dict.fromkeys(est["config"]))
+    configs = list(dict.fromkeys([*[c for c in CONFIGS if c in set(est["config"])], *est["config"]]))
     width = 0.012 * (len(configs) - 1)
     for ax, m in zip(axes, METRICS):
         for i, c in enumerate(configs):
@@ -293,7 +293,7 @@ def plot_crossover(est: pd.DataFrame, path: Path, hybrids: Sequence[str] = HYBRI
             err = np.vstack([y - g[f"{m} low"].to_numpy(float), g[f"{m} high"].to_numpy(float) - y])
             style = "-" if c in hybrids else "--"
             ax.errorbar(x, y, yerr=err, fmt="o" + style, ms=4, capsize=2.5, lw=1.3, label=c)
-        ax.set_xlabel(f"{KEY} (latent urgency hidden from the context)")
+        ax.set_xlabel("intent_latent_sd\n(urgency hidden from the context)", fontsize=9)
         ax.set_title(_TITLES[m], fontsize=10)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -395,7 +395,8 @@ def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("READM
         "rerun the command (`--no-sweep` rewrites the page from the store).", "",
         f"**Design.** `{KEY}` ∈ {{{', '.join(f'{v:g}' for v in sorted(col.events['level'].unique()))}}} (how much "
         f"of the driver's urgency the context hides; docs/twin-realism.md) × {seeds} twin seeds (data sets) × "
-        f"{len(est['config'].unique())} configurations: {', '.join(dict.fromkeys(est['config']))} "
+        f"{len(est['config'].unique())} configurations: "
+        f"{', '.join(dict.fromkeys([*[c for c in CONFIGS if c in set(est['config'])], *est['config']]))} "
         f"(hybrids: {', '.join(hybrids)}; regressors: {', '.join(regressors)}). "
         + ("`hybrid/strong` is the strongest hybrid the zoo composes: K by the gap statistic (never below "
            "5 members per cluster), a Gaussian-process residual decoder, and soft prediction (the classifier's "
