@@ -68,3 +68,36 @@ def _one_openmp_thread():
     from threadpoolctl import threadpool_limits
     with threadpool_limits(limits=1, user_api="openmp"):
         yield
+
+
+# --- tracking stores (tests of copacc.tracking) ---
+@pytest.fixture(scope="session")
+def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An initialised, empty tracking database, made once: MLflow's schema migrations on a new
+    SQLite file take 3-5 s, so the stores of most tests start from a copy of this one."""
+    from mlflow import MlflowClient
+    db = tmp_path_factory.mktemp("template") / "mlflow.db"
+    MlflowClient(f"sqlite:///{db.as_posix()}").search_experiments()
+    return db
+
+
+@pytest.fixture
+def fresh_store(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """An empty store folder (no database yet); MLflow's tracking URI and active runs are reset after."""
+    import mlflow
+    store = tmp_path / "mlruns"
+    monkeypatch.setenv("COPACC_MLRUNS", str(store))
+    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)  # restored by monkeypatch at teardown
+    yield store
+    while mlflow.active_run() is not None:
+        mlflow.end_run()
+    mlflow.set_tracking_uri(None)
+
+
+@pytest.fixture
+def store(fresh_store: Path, empty_db: Path) -> Path:
+    """A store whose database is a copy of the initialised template."""
+    import shutil
+    fresh_store.mkdir()
+    shutil.copy(empty_db, fresh_store / "mlflow.db")
+    return fresh_store

@@ -22,35 +22,6 @@ from sklearn.linear_model import Ridge  # noqa: E402
 from copacc import tracking  # noqa: E402
 
 
-@pytest.fixture(scope="module")
-def empty_db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """An initialised, empty tracking database, made once: MLflow's schema migrations on a new
-    SQLite file take 3-5 s, so the stores of most tests start from a copy of this one."""
-    db = tmp_path_factory.mktemp("template") / "mlflow.db"
-    MlflowClient(f"sqlite:///{db.as_posix()}").search_experiments()
-    return db
-
-
-@pytest.fixture
-def fresh_store(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
-    """An empty store folder (no database yet); MLflow's tracking URI and active runs are reset after."""
-    store = tmp_path / "mlruns"
-    monkeypatch.setenv("COPACC_MLRUNS", str(store))
-    monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)  # restored by monkeypatch at teardown
-    yield store
-    while mlflow.active_run() is not None:
-        mlflow.end_run()
-    mlflow.set_tracking_uri(None)
-
-
-@pytest.fixture
-def store(fresh_store: Path, empty_db: Path) -> Path:
-    """A store whose database is a copy of the initialised template."""
-    fresh_store.mkdir()
-    shutil.copy(empty_db, fresh_store / "mlflow.db")
-    return fresh_store
-
-
 def _artifact_paths(client: MlflowClient, run_id: str, path: str | None = None) -> set[str]:
     out = set()
     for f in client.list_artifacts(run_id, path):

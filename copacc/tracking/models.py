@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import tempfile
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
@@ -19,8 +21,17 @@ if TYPE_CHECKING:
 from copacc.tracking.store import _MODEL_REQUIREMENTS, _PREDICTOR_ARTIFACT
 
 __all__ = [
-    "ProfilePredictorModel", "pip_requirements", "log_predictor", "load_predictor",
+    "ProfilePredictorModel", "pip_requirements", "log_predictor", "load_predictor", "artifact_manifest",
+    "ModelIntegrityError", "TAG_MODEL_SHA256", "TAG_MODEL_MANIFEST",
 ]
+
+#: logged-model tags (in the tracking database, apart from the artifact files they describe)
+TAG_MODEL_SHA256 = "copacc.artifact_sha256"
+TAG_MODEL_MANIFEST = "copacc.artifact_manifest"
+
+
+class ModelIntegrityError(RuntimeError):
+    """A logged model's files differ from what was recorded when it was logged (or nothing was recorded)."""
 
 
 # --------------------------------------------------------------------------------------------
@@ -153,15 +164,115 @@ def log_predictor(predictor: Any, name: str = "model", input_example: Any = None
             metadata={"copacc_version": __version__, "predictor_class":
                       f"{type(predictor).__module__}.{type(predictor).__qualname__}"},
         )
+    _record_manifest(info.model_uri)
     return info.model_uri
 
 
-def load_predictor(uri: str) -> PyFuncModel:
-    """Load a model logged by :func:`log_predictor` (``mlflow.pyfunc.load_model``).
+def artifact_manifest(folder: Path) -> dict[str, str]:
+    """SHA-256 of every file of a model folder, by path relative to it (``/``-separated).
 
-    ``uri`` may be ``models:/<model_id>``, ``runs:/<run_id>/<name>`` or a local path. Call
-    :func:`setup` first (or have a run active) so MLflow uses copacc's store.
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     _ = (Path(d) / "a.txt").write_text("x")
+    ...     artifact_manifest(Path(d))
+    {'a.txt': '2d711642b726b04401627ca9fbac32f5c8530fb1903cc4db02258717921a4881'}
     """
-    return mlflow.pyfunc.load_model(uri)
+    folder = Path(folder)
+    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def _digest(manifest: dict[str, str]) -> str:
+    return hashlib.sha256(json.dumps(manifest, sort_keys=True).encode()).hexdigest()
+
+
+def _record_manifest(model_uri: str) -> str:
+    """Hash the logged model's files (as the store holds them) and record it on the logged model."""
+    from copacc.tracking.runs import _client
+    model_id = model_uri.removeprefix("models:/")
+    with tempfile.TemporaryDirectory() as tmp:
+        local = mlflow.artifacts.download_artifacts(artifact_uri=model_uri, dst_path=tmp)
+        manifest = artifact_manifest(Path(local))
+    digest = _digest(manifest)
+    _client().set_logged_model_tags(model_id, {TAG_MODEL_SHA256: digest, TAG_MODEL_MANIFEST: json.dumps(manifest)})
+    return digest
+
+
+def _recorded_manifest(uri: str) -> dict[str, str] | None:
+    """The manifest recorded for the logged model behind ``uri`` (None: not a tracked model, or none recorded)."""
+    from copacc.tracking.runs import _client
+    client = _client()
+    if uri.startswith("models:/"):
+        ref = uri.removeprefix("models:/")
+        if "/" in ref:      # a registered model name/version: the logged model it points to
+            name, version = ref.split("/", 1)
+            mv = client.get_model_version(name, version)
+            ref = mv.model_id
+        model = client.get_logged_model(ref)
+    elif uri.startswith("runs:/"):
+        run_id, _, name = uri.removeprefix("runs:/").partition("/")
+        run = client.get_run(run_id)
+        found = client.search_logged_models(experiment_ids=[run.info.experiment_id],
+                                            filter_string=f"source_run_id = '{run_id}' AND name = '{name}'")
+        if not found:
+            return None
+        model = found[0]
+    else:
+        return None
+    text = (model.tags or {}).get(TAG_MODEL_MANIFEST)
+    return None if text is None else json.loads(text)
+
+
+def load_predictor(uri: str, verify: bool = True, expected_sha256: str | None = None) -> PyFuncModel:
+    """Load a model logged by :func:`log_predictor`, after checking its files were not changed.
+
+    **Loading a model runs code from the store**: the predictor is a pickle and the model script
+    is Python. Load only models from stores you trust. As a guard against files changed after
+    logging (a copied or shared store, a swapped ``predictor.pkl``), :func:`log_predictor` records
+    the SHA-256 of every file of the model in the tracking database (logged-model tags
+    ``copacc.artifact_sha256`` / ``copacc.artifact_manifest``); with ``verify=True`` the files are
+    downloaded and checked against it *before anything is unpickled* — a difference raises
+    :class:`ModelIntegrityError` naming the changed files. This does not protect against someone who
+    can write the tracking database itself.
+
+    Parameters
+    ----------
+    uri : str
+        ``models:/<model_id>``, ``runs:/<run_id>/<name>``, ``models:/<name>/<version>`` or a local
+        folder. Call :func:`setup` first (or have a run active) so MLflow uses copacc's store.
+    verify : bool
+        Check the files against the recorded hashes (default). ``False`` loads without a check.
+    expected_sha256 : str, optional
+        The model's digest (``copacc.artifact_sha256``) for a model with no record in this store
+        (a local folder); overrides the recorded one.
+
+    Raises
+    ------
+    ModelIntegrityError
+        The files differ from the record, or ``verify=True`` and there is nothing to check against.
+    """
+    if not verify:
+        return mlflow.pyfunc.load_model(uri)
+    recorded = None if expected_sha256 else _recorded_manifest(uri)
+    if expected_sha256 is None and recorded is None:
+        raise ModelIntegrityError(
+            f"model {uri!r}: no file hashes are recorded for it in this store (logged by another tool or copacc "
+            "version, or not a tracked model); pass expected_sha256=<digest>, or verify=False if you trust its source")
+    with tempfile.TemporaryDirectory(prefix="copacc-model-") as tmp:
+        local = Path(mlflow.artifacts.download_artifacts(artifact_uri=uri, dst_path=tmp)) \
+            if uri.startswith(("models:/", "runs:/")) or "://" in uri else Path(uri)
+        manifest = artifact_manifest(local)
+        want = expected_sha256 or _digest(recorded)
+        if _digest(manifest) != want:
+            changed = sorted(k for k in set(manifest) | set(recorded or {})
+                             if manifest.get(k) != (recorded or {}).get(k))
+            raise ModelIntegrityError(
+                f"model {uri!r}: its files differ from the hashes recorded when it was logged"
+                + (f" (changed, added or removed: {', '.join(changed)})" if recorded else "")
+                + " — modified after logging, so it is not loaded (verify=False loads it anyway: only if you "
+                "trust its source)")
+        return mlflow.pyfunc.load_model(str(local))   # the checked copy: unpickled while it still exists
 
 
