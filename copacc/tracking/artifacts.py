@@ -17,11 +17,17 @@ _VECTOR_SUFFIXES = (".svg", ".pdf")
 
 
 def log_dir(path: Path, artifact_path: str, run_id: str | None = None) -> None:
-    """Log the contents of a folder (e.g. the run's ``.hydra`` folder) under ``artifact_path``."""
+    """Log the contents of a folder (e.g. the run's ``.hydra`` folder) under ``artifact_path``.
+
+    Passwords in URLs inside its text files are masked first (:mod:`copacc.tracking.secrets`); the
+    folder on disk is left as it is.
+    """
+    from copacc.tracking.secrets import masked_copy
     path = Path(path)
     if not path.is_dir():
         raise NotADirectoryError(path)
-    _client().log_artifacts(_run_id(run_id), str(path), artifact_path)
+    with tempfile.TemporaryDirectory() as tmp:
+        _client().log_artifacts(_run_id(run_id), str(masked_copy(path, Path(tmp) / path.name)), artifact_path)
 
 
 def log_figure(path: Path, artifact_path: str = "figures", run_id: str | None = None) -> None:

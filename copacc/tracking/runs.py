@@ -38,10 +38,12 @@ from copacc.tracking.store import (
     setup,
     tracking_uri,
 )
+from copacc.tracking.lifecycle import TAG_KILLED_BY, TAG_PROCESS, fail_pending_models, process_tag
+from copacc.tracking.secrets import mask_credentials
 
 __all__ = [
     "flatten", "start_run", "create_run", "end_run", "reopen_run", "child_runs", "runs_frame", "set_tags",
-    "log_params", "log_metrics", "standard_tags", "find_runs", "log_history", "log_dataset",
+    "log_params", "log_metrics", "standard_tags", "find_runs", "find_run", "log_history", "log_dataset",
 ]
 
 
@@ -112,7 +114,7 @@ def flatten(cfg: Mapping, prefix: str = "", sep: str = ".") -> dict[str, str]:
             s = json.dumps(_plain(v), default=str)
         else:
             s = str(v)
-        out[key] = _truncate(s, MAX_PARAM_VALUE_LENGTH)
+        out[key] = _truncate(mask_credentials(s), MAX_PARAM_VALUE_LENGTH)
     return out
 
 
@@ -135,7 +137,8 @@ def _run_id(run_id: str | None) -> str:
 
 
 def _str_tags(tags: Mapping[str, Any] | None) -> dict[str, str]:
-    return {str(k): _truncate(str(v), MAX_TAG_VALUE_LENGTH) for k, v in (tags or {}).items() if v is not None}
+    return {str(k): _truncate(mask_credentials(str(v)), MAX_TAG_VALUE_LENGTH) for k, v in (tags or {}).items()
+            if v is not None}
 
 
 def _end(run_id: str, status: str) -> None:
@@ -192,6 +195,8 @@ def start_run(experiment: str, run_name: str | None = None, tags: Mapping[str, A
     exp_id = setup(experiment)
     if parent_run_id is not None and mlflow.active_run() is not None:
         nested = True  # mlflow checks that the active run is the given parent
+    run_name = None if run_name is None else mask_credentials(run_name)
+    tags = {TAG_PROCESS: process_tag(), **(tags or {})}
     run = mlflow.start_run(experiment_id=exp_id, run_name=run_name, tags=_str_tags(tags) or None,
                            parent_run_id=parent_run_id, nested=nested)
     run_id = run.info.run_id
@@ -202,8 +207,13 @@ def start_run(experiment: str, run_name: str | None = None, tags: Mapping[str, A
         status = getattr(exc, "run_status", None) or ("KILLED" if isinstance(exc, KeyboardInterrupt) else "FAILED")
         try:
             client = _client()
-            client.set_tag(run_id, TAG_ERROR, _truncate(f"{type(exc).__name__}: {exc}", _ERROR_TAG_LENGTH))
-            client.log_text(run_id, "".join(traceback.format_exception(exc)), "error.txt")
+            client.set_tag(run_id, TAG_ERROR, _truncate(mask_credentials(f"{type(exc).__name__}: {exc}"),
+                                                        _ERROR_TAG_LENGTH))
+            client.log_text(run_id, mask_credentials("".join(traceback.format_exception(exc))), "error.txt")
+            if status == "KILLED":
+                client.set_tag(run_id, TAG_KILLED_BY, getattr(exc, "signal", None) or (
+                    "SIGINT" if isinstance(exc, KeyboardInterrupt) else type(exc).__name__))
+            fail_pending_models(run_id)     # a model logged half-way stays no PENDING
         except Exception:  # pragma: no cover - never hide the original exception
             _log.exception("could not record the error of run %s", run_id)
         _end(run_id, status)
@@ -219,7 +229,8 @@ def create_run(experiment: str, run_name: str | None = None, tags: Mapping[str, 
     :func:`end_run`. Returns the run id.
     """
     exp_id = setup(experiment)
-    run = _client().create_run(exp_id, run_name=run_name, tags=_str_tags(tags))
+    run_name = None if run_name is None else mask_credentials(run_name)
+    run = _client().create_run(exp_id, run_name=run_name, tags=_str_tags({TAG_PROCESS: process_tag(), **(tags or {})}))
     return run.info.run_id
 
 
@@ -375,6 +386,11 @@ def find_runs(experiment: str, tags: Mapping[str, str], status: str | None = "FI
         parts.append(f"attributes.status = '{status}'")
     return client.search_runs([exp.experiment_id], filter_string=" and ".join(parts), max_results=1000,
                               order_by=["attributes.start_time DESC"])
+
+
+def find_run(run_id: str) -> Any:
+    """The run ``run_id`` of copacc's store (an MLflow ``Run``; raises ``MlflowException`` if there is none)."""
+    return _client().get_run(run_id)
 
 
 def log_history(key: str, values: Sequence[float], run_id: str | None = None) -> None:
