@@ -11,6 +11,7 @@ defaults:
   - hparams_search: null   # an Optuna search space (copacc.cli.search); conf/hparams_search/
 
 experiment_name: default   # MLflow experiment the training run goes to
+sweep_id: ${copacc.sweep_id:}   # --multirun: the sweep's identity (one per sweep process; its jobs share it)
 
 seed: 0            # root seed: same config + same seed -> byte-identical files and identical numbers
 n_jobs: 2          # worker processes for the twin (results do not depend on it)
@@ -37,6 +38,8 @@ downstream: false  # also train the paper pipeline on the detected annotations a
 hydra:
   job:
     chdir: false
+  sweep:                          # the sweep id in the folder: two sweeps started in one second never share it
+    dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-${sweep_id}
   callbacks:
     mlflow_sweep:                 # --multirun: one MLflow parent run per sweep, each job a child run
       _target_: copacc.cli.callbacks.MlflowSweepCallback

@@ -13,3 +13,7 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree wi
     __version__ = "0.0.0+unknown"
 
 __all__ = ["__version__"]
+
+from copacc.run.identity import register_resolvers as _register_resolvers  # noqa: E402
+
+_register_resolvers()     # ${copacc.sweep_id:}, used by the root config before any app code runs

@@ -1,10 +1,12 @@
 """Hydra callback: one MLflow parent run per multirun sweep, every job a child run under it.
 
 Configured in ``conf/config.yaml`` (``hydra.callbacks.mlflow_sweep``) and active only for the apps
-named in ``apps`` (the training app). At the start of a sweep it creates the parent run in the
-sweep's experiment (the root ``experiment_name``; jobs whose experiment files name another log
-here too, and say so) and records it in the sweep folder (:mod:`copacc.run.sweep`), with the
-number of jobs. Every job — in this process (basic launcher) or a worker (joblib launcher) — logs
+named in ``apps`` (the training app). At the start of a sweep it claims the sweep folder
+(:func:`copacc.run.sweep.claim_sweep_dir`: refused if another running sweep holds it), creates the
+parent run in the sweep's experiment (the root ``experiment_name``; jobs whose experiment files name
+another log here too, and say so) and records it there with the number of jobs and the sweep's
+identity (the root ``sweep_id``). SIGTERM / SIGINT of the sweep's process end the parent KILLED
+with the signal (``interrupted_by``). Every job — in this process (basic launcher) or a worker (joblib launcher) — logs
 its run as a child and writes a job record. At the end (:func:`copacc.run.sweep.finish_sweep`) the
 parent gets the jobs table, the counts (``n_jobs``, ``n_finished``, ``n_reused``, ``n_failed``,
 ``failed_jobs``), the leaderboard, and ends FAILED if a job failed or never ran; the console gets
@@ -20,6 +22,7 @@ from __future__ import annotations
 
 import atexit
 import logging
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -46,6 +49,8 @@ class MlflowSweepCallback(Callback):
         self._parent: Any = None
         self._sweep_dir: Path | None = None
         self._t0 = 0.0
+        self._signal: str | None = None
+        self._old_handlers: dict[int, Any] = {}
 
     def _active(self, config: DictConfig) -> bool:
         return str(config.hydra.job.name) in self.apps
@@ -54,25 +59,45 @@ class MlflowSweepCallback(Callback):
         if not self._active(config):
             return
         from copacc import tracking
-        from copacc.run.sweep import SweepParent, count_jobs, write_parent
+        from copacc.run.identity import new_sweep_id
+        from copacc.run.sweep import SweepParent, claim_sweep_dir, count_jobs
         self._t0 = time.perf_counter()
         sweep_dir = Path(str(config.hydra.sweep.dir))
-        sweep_dir.mkdir(parents=True, exist_ok=True)
         experiment = str(config.experiment_name)
+        # the root config's sweep_id (its jobs see the same value); a config without one gets its own
+        sweep_id = str(config.get("sweep_id") or new_sweep_id())
         overrides = [str(o) for o in config.hydra.overrides.task]
         n_jobs = count_jobs(overrides)
-        run_id = tracking.create_run(experiment, run_name=f"sweep {sweep_dir.name}",
-                                     tags={"sweep": "multirun", "sweep_dir": str(sweep_dir),
-                                           "sweep_overrides": " ".join(overrides), "n_jobs_planned": n_jobs,
-                                           "launcher": str(config.hydra.launcher._target_).rsplit(".", 1)[-1]})
-        self._parent = SweepParent(run_id, experiment, n_jobs)
+
+        def create_parent() -> SweepParent:
+            run_id = tracking.create_run(experiment, run_name=f"sweep {sweep_dir.name}", tags={
+                "sweep": "multirun", "sweep_id": sweep_id, "sweep_dir": str(sweep_dir),
+                "sweep_overrides": " ".join(overrides), "n_jobs_planned": n_jobs,
+                "launcher": str(config.hydra.launcher._target_).rsplit(".", 1)[-1]})
+            return SweepParent(run_id, experiment, n_jobs, sweep_id)
+
+        self._parent = claim_sweep_dir(sweep_dir, sweep_id, create_parent)
         self._sweep_dir = sweep_dir
-        write_parent(sweep_dir, self._parent)
+        self._catch_signals()
         # Hydra's sweeper raises at the end of a sweep with a failed job, before on_multirun_end:
         # the summary then runs at interpreter exit
         atexit.register(self._finish)
-        _log.info("sweep of %s job(s): MLflow parent run %s in experiment %r (store %s)", n_jobs or "?", run_id,
-                  experiment, tracking.store_dir())
+        _log.info("sweep of %s job(s): MLflow parent run %s in experiment %r (store %s), sweep id %s", n_jobs or "?",
+                  self._parent.run_id, experiment, tracking.store_dir(), sweep_id)
+
+    def _catch_signals(self) -> None:
+        """SIGTERM / SIGINT: remember the signal (the parent ends KILLED), then stop the sweep as Python would."""
+        from copacc.tracking import RunTerminated
+
+        def handler(signum: int, frame: Any) -> None:
+            self._signal = signal.Signals(signum).name
+            if signum == signal.SIGINT:
+                raise KeyboardInterrupt
+            raise RunTerminated(signum)
+        try:
+            self._old_handlers = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
+        except ValueError:  # pragma: no cover - not the main thread: no handlers
+            self._old_handlers = {}
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
         self._finish()
@@ -82,6 +107,11 @@ class MlflowSweepCallback(Callback):
         if self._parent is None:
             return
         parent, self._parent = self._parent, None
+        for s, h in self._old_handlers.items():
+            signal.signal(s, h)
         from copacc.run.sweep import finish_sweep
-        for line in finish_sweep(parent, self._sweep_dir, time.perf_counter() - self._t0):
+        from copacc.tracking import received_signal
+        # a job in this process (basic launcher) that caught the signal itself: the sweep was interrupted too
+        interrupted = self._signal or received_signal()
+        for line in finish_sweep(parent, self._sweep_dir, time.perf_counter() - self._t0, interrupted=interrupted):
             _log.info("%s", line)

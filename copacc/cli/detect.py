@@ -143,7 +143,9 @@ def _downstream(cfg: DictConfig, ds: object, detected_csv: Path) -> dict[str, fl
 @hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
 def main(cfg: DictConfig) -> None:
     """Entry point (``copacc-detect`` / ``python -m copacc.cli.detect``)."""
+    from copacc.run.checks import check_root_config
     try:
+        check_root_config(cfg)
         run(cfg, Path(HydraConfig.get().runtime.output_dir))
     except ValueError as err:
         _log.error("%s", err)

@@ -62,7 +62,9 @@ def run(cfg: DictConfig, run_dir: Path) -> int:
 @hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
 def main(cfg: DictConfig) -> int:
     """Entry point (``copacc-eventset`` / ``python -m copacc.cli.eventset``)."""
+    from copacc.run.checks import check_root_config
     try:
+        check_root_config(cfg)
         return run(cfg, Path(HydraConfig.get().runtime.output_dir))
     except TwinConfigError as err:
         _log.error("invalid twin configuration: %s", err)

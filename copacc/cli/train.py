@@ -16,6 +16,7 @@ Returns ``test/override/mse``.
 from __future__ import annotations
 
 import logging
+import signal
 import sys
 import time
 from pathlib import Path
@@ -102,29 +103,36 @@ def main(cfg: DictConfig) -> float:
     other jobs.
     """
     from copacc.run.train import fit_and_log
+    from copacc.tracking import RunTerminated, signals_as_exceptions
     hc = HydraConfig.get()
     label, tags = _identity()
     run_dir = Path(hc.runtime.output_dir)
     if hc.mode != RunMode.MULTIRUN:
         try:
-            out = fit_and_log(cfg, run_dir, extra_tags=tags, label=label)
+            with signals_as_exceptions():
+                out = fit_and_log(cfg, run_dir, extra_tags=tags, label=label)
         except ValueError as err:
             _log.error("%s", err)
             sys.exit(2)
+        except RunTerminated as err:
+            _log.error("%s: the run ended KILLED (killed_by=%s)", err, err.signal)
+            sys.exit(128 + int(getattr(signal, err.signal)))
         _report(out.metrics, str(cfg.protocol.name), out.run_id, str(cfg.experiment_name), out.reused, out.timings)
         return float(out.metrics.get(HEADLINE, np.nan))
     from copacc.run import sweep
-    parent = sweep.read_parent(hc.sweep.dir)
+    parent = sweep.parent_of_job(hc.sweep.dir, str(cfg.get("sweep_id") or ""))
     if parent is not None and parent.experiment != cfg.experiment_name:
         _log.info("sweep: logging to the sweep's MLflow experiment %r (this job's config names %r)",
                   parent.experiment, cfg.experiment_name)
         cfg.experiment_name = parent.experiment
     t0 = time.perf_counter()
     try:
-        out = fit_and_log(cfg, run_dir, parent_run_id=None if parent is None else parent.run_id, extra_tags=tags,
-                          label=label)
+        with signals_as_exceptions():
+            out = fit_and_log(cfg, run_dir, parent_run_id=None if parent is None else parent.run_id,
+                              extra_tags=tags, label=label)
     except BaseException as err:
-        rec = sweep.JobRecord(int(hc.job.num), "", "FAILED", label, time.perf_counter() - t0,
+        killed = isinstance(err, (RunTerminated, KeyboardInterrupt))
+        rec = sweep.JobRecord(int(hc.job.num), "", "KILLED" if killed else "FAILED", label, time.perf_counter() - t0,
                               error=f"{type(err).__name__}: {err}"[:2000], overrides=" ".join(hc.overrides.task))
         sweep.write_job_record(hc.sweep.dir, rec)
         _log.error("%s", sweep.job_line(rec, parent.n_jobs if parent else None, HEADLINE))

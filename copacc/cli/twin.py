@@ -94,10 +94,15 @@ def realism_report(root: Path, refs: DictConfig | dict, run_dir: Path, progress:
 @hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
 def main(cfg: DictConfig) -> int:
     """Entry point (``copacc-twin`` / ``python -m copacc.cli.twin``)."""
+    from copacc.run.checks import ConfigError, check_root_config
     try:
+        check_root_config(cfg)
         return run(cfg, Path(HydraConfig.get().runtime.output_dir))
     except TwinConfigError as err:
         _log.error("invalid twin configuration: %s", err)
+        sys.exit(2)
+    except ConfigError as err:
+        _log.error("%s", err)
         sys.exit(2)
 
 

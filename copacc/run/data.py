@@ -59,7 +59,9 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
     from copacc.data.eventset import EventSet
     from copacc.data.ingest.channel_map import load_channel_map
     from copacc.data.twin.dataset import cached_dataset
+    from copacc.run.checks import check_root_config
 
+    check_root_config(cfg)
     bcfg = instantiate(cfg.build)
     ds = None
     if cfg.logs is None:

@@ -56,7 +56,7 @@ def _frame(runs: pd.DataFrame) -> pd.DataFrame:
         return runs.get(f"tags.{name}", pd.Series(default, index=runs.index))
     out = runs.copy()
     fallback = tag("job_overrides", "").fillna("").str.replace(r"(^|\s)\+*seed=\S+", "", regex=True).str.strip()
-    out["config_id"] = tag("config_id").fillna(fallback)
+    out["config_id"] = tag("config_id").astype(object).fillna(fallback)
     out["label"] = tag("config_label").fillna(tag("mlflow.runName", "?"))
     out["stratum"] = tag("dataset_fingerprint", "?").fillna("?").str[:12]
     return out
@@ -112,8 +112,11 @@ def _tables(run_ids: Sequence[str], name: str, tmp: Path, reader) -> dict[str, p
 def make_board(sel: Selection, metrics: Sequence[str] = DEFAULT_METRICS, reference: str | None = None) -> Board:
     """Build the board of a selection (downloads each run's predictions)."""
     if sel.finished.empty:
-        raise ValueError("no FINISHED run to compare" + (f"; not finished: {len(sel.not_finished)} run(s)"
-                                                         if len(sel.not_finished) else ""))
+        nf = "; ".join(f"{r.label} {r.run_id} {r.status}" + (f" ({r.error})" if r.error else "")
+                       for r in sel.not_finished.itertuples())
+        where = f"sweep {sel.parent_run_id}" if sel.parent_run_id else "the selection"
+        raise ValueError(f"no FINISHED run to compare in {where}" + (
+            f"; {len(sel.not_finished)} run(s) did not finish: {nf}" if nf else "; it has no runs"))
     avail = sorted({c[len("metrics."):] for c in sel.finished.columns if c.startswith("metrics.")})
     unknown = [m for m in metrics if m not in avail]
     if unknown:

@@ -1,12 +1,21 @@
 """Bookkeeping of a multirun sweep: its parent run, one record per job, the closing summary.
 
-The sweep's folder holds ``mlflow_parent.json`` (the parent run, its experiment and the number of
-jobs, written at the start) and ``jobs/<num>.json`` (one :class:`JobRecord` per job, written by the
-job itself — in the main process or a worker). At the end :func:`finish_sweep` reads them, logs the
-jobs table and counts to the parent, ends it FAILED when a job failed (FINISHED otherwise), and logs
-the sweep's leaderboard to it (:func:`copacc.run.leaderboard.log_sweep_board`). A job whose run was
+The sweep's folder holds ``mlflow_parent.json`` (the parent run, its experiment, the number of
+jobs and the sweep's identity ``sweep_id``, written at the start by :func:`claim_sweep_dir`) and
+``jobs/<num>.json`` (one :class:`JobRecord` per job, written by the job itself — in the main process
+or a worker). At the end :func:`finish_sweep` reads them, logs the jobs table and counts to the
+parent and the sweep's leaderboard (:func:`copacc.run.leaderboard.log_sweep_board`), and ends the
+parent FINISHED only when every job finished: FAILED when a job failed, was killed or never ran,
+KILLED when the sweep itself was interrupted (SIGINT / SIGTERM). A child still RUNNING at the end
+whose process is gone (a killed worker) is ended KILLED with that reason. A job whose run was
 *reused* (an identical finished run existed) is recorded with that run's id, so the leaderboard of
 the sweep includes it although it is not a child of this sweep's parent.
+
+Identity: a sweep is known by its ``sweep_id`` (:func:`copacc.run.identity.new_sweep_id`), not by its
+folder. The default folder's name ends with it, so two sweeps started in the same second never share
+one; a folder given by hand (``hydra.sweep.dir=...``) is claimed under a lock — refused while another
+sweep is running in it, an ended sweep's files moved to ``previous/<sweep id>/`` — and every job
+checks that the folder's parent is its own sweep's before it logs anything (:func:`parent_of_job`).
 
 Examples
 --------
@@ -25,27 +34,36 @@ import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
-__all__ = ["SweepParent", "JobRecord", "write_parent", "read_parent", "write_job_record", "read_job_records",
-           "count_jobs", "job_line", "finish_sweep", "PARENT_FILE"]
+__all__ = ["SweepParent", "JobRecord", "SweepFolderError", "write_parent", "read_parent", "claim_sweep_dir",
+           "parent_of_job", "write_job_record", "read_job_records", "count_jobs", "job_line", "finish_sweep",
+           "PARENT_FILE", "OK_STATUSES"]
 
 _log = logging.getLogger("copacc.sweep")
 
 PARENT_FILE = "mlflow_parent.json"
 _JOBS = "jobs"
+_PREVIOUS = "previous"
+#: job statuses that count as done
+OK_STATUSES = ("FINISHED", "REUSED")
+
+
+class SweepFolderError(RuntimeError):
+    """A sweep folder that belongs to another sweep."""
 
 
 @dataclass(frozen=True)
 class SweepParent:
-    """The parent run of a sweep."""
+    """The parent run of a sweep, and the sweep's identity."""
 
     run_id: str
     experiment: str
     n_jobs: int | None = None
+    sweep_id: str = ""
 
 
 @dataclass(frozen=True)
 class JobRecord:
-    """What one job of a sweep did (status FINISHED, REUSED or FAILED)."""
+    """What one job of a sweep did (status FINISHED, REUSED, FAILED or KILLED)."""
 
     job_num: int
     run_id: str
@@ -74,6 +92,62 @@ def read_parent(sweep_dir: str | Path) -> SweepParent | None:
     """The parent run recorded in ``sweep_dir`` (None if there is none)."""
     f = Path(sweep_dir) / PARENT_FILE
     return SweepParent(**json.loads(f.read_text())) if f.is_file() else None
+
+
+def claim_sweep_dir(sweep_dir: str | Path, sweep_id: str, create_parent) -> SweepParent:
+    """Make ``sweep_dir`` this sweep's: check it is free, then create the parent and record it.
+
+    Under a lock (two sweeps starting in one folder at once are serialised): a folder whose recorded
+    sweep is still running (its parent RUNNING and its process alive) is refused with
+    :class:`SweepFolderError`; an ended sweep's ``mlflow_parent.json`` and ``jobs/`` move to
+    ``previous/<its sweep id>/``. ``create_parent()`` makes the parent run and returns a
+    :class:`SweepParent` (called only when the folder is free).
+    """
+    from copacc import tracking
+    from copacc.locks import file_lock
+    d = Path(sweep_dir)
+    d.mkdir(parents=True, exist_ok=True)
+    with file_lock(d / f".{PARENT_FILE}.lock"):
+        old = read_parent(d)
+        if old is not None:
+            status, alive = "?", None
+            try:
+                run = tracking.find_run(old.run_id)
+                status, alive = run.info.status, tracking.process_alive(run.data.tags.get(tracking.TAG_PROCESS))
+            except Exception:  # noqa: BLE001 - a parent not in this store: an ended sweep of another store
+                status = "unknown"
+            if status == "RUNNING" and alive is not False:
+                raise SweepFolderError(
+                    f"sweep folder {d} belongs to sweep {old.sweep_id or '?'} (MLflow parent run {old.run_id}, "
+                    f"RUNNING{'' if alive else ' on another machine'}); two sweeps must not share a folder: "
+                    "give this one its own hydra.sweep.dir (or leave it at the default, which is unique)")
+            dest = d / _PREVIOUS / (old.sweep_id or old.run_id)
+            dest.mkdir(parents=True, exist_ok=True)
+            os.replace(d / PARENT_FILE, dest / PARENT_FILE)
+            if (d / _JOBS).is_dir():
+                os.replace(d / _JOBS, dest / _JOBS)
+            _log.info("sweep folder %s held an ended sweep (%s, %s): its records moved to %s", d, old.run_id,
+                      status, dest)
+        parent = create_parent()
+        if parent.sweep_id != sweep_id:
+            raise ValueError(f"create_parent made sweep {parent.sweep_id!r}, not {sweep_id!r}")
+        write_parent(d, parent)
+    return parent
+
+
+def parent_of_job(sweep_dir: str | Path, sweep_id: str | None) -> SweepParent | None:
+    """The parent run a job of sweep ``sweep_id`` joins (None: the folder records no sweep).
+
+    Raises :class:`SweepFolderError` if the folder records another sweep: the job would otherwise be
+    logged under a foreign parent.
+    """
+    parent = read_parent(sweep_dir)
+    if parent is None or not sweep_id or not parent.sweep_id or parent.sweep_id == sweep_id:
+        return parent
+    raise SweepFolderError(
+        f"this job belongs to sweep {sweep_id}, but its folder {sweep_dir} records sweep {parent.sweep_id} "
+        f"(parent run {parent.run_id}): another sweep took the folder; the job is not logged under that sweep's "
+        "parent. Give each sweep its own hydra.sweep.dir")
 
 
 def write_job_record(sweep_dir: str | Path, rec: JobRecord) -> None:
@@ -108,17 +182,37 @@ def job_line(rec: JobRecord, n_jobs: int | None, metric: str) -> str:
     return f"{where} {rec.status} {rec.label} — {what} ({rec.seconds:.0f} s)"
 
 
-def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float) -> list[str]:
+def _end_dead_children(children: dict) -> dict[str, str]:
+    """End KILLED the children still RUNNING whose process is gone; returns {run_id: new status}."""
+    from copacc import tracking
+    ended = {}
+    for rid, run in children.items():
+        if run.info.status != "RUNNING":
+            continue
+        tag = run.data.tags.get(tracking.TAG_PROCESS)
+        if tracking.process_alive(tag) is False:
+            pid = tag.rsplit(":", 2)[-2] if tag else "?"
+            tracking.mark_killed([rid], f"its process (pid {pid}) ended without ending the run: a killed worker, "
+                                        "kill -9 or an out-of-memory kill")
+            ended[rid] = "KILLED"
+    return ended
+
+
+def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float,
+                 interrupted: str | None = None) -> list[str]:
     """Summarise the sweep on its parent run and end it; returns the summary lines for the console.
 
     Jobs without a record (a killed worker, a job Hydra never ran) count as not finished: their
-    child runs, if any, are listed with their MLflow status.
+    child runs, if any, are listed with their MLflow status — a child still RUNNING whose process is
+    gone is ended KILLED first. ``interrupted`` (a signal name) ends the parent KILLED; otherwise it
+    ends FAILED unless every planned job finished or was reused.
     """
     import pandas as pd
 
     from copacc import tracking
     recs = read_job_records(sweep_dir)
     children = {r.info.run_id: r for r in tracking.child_runs(parent.experiment, parent.run_id)}
+    ended = _end_dead_children(children)
     by_job = {int(run.data.tags.get("job_num", -1)): run for run in children.values()}
     rows = []
     for r in recs:          # a failed job's record has no run id: its child run has it
@@ -130,21 +224,25 @@ def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float) -> 
     for rid, run in children.items():
         num = int(run.data.tags.get("job_num", -1))
         if rid not in recorded and num not in recorded:     # a child without a record: its job died first
-            rows.append({"job_num": num, "run_id": rid, "status": run.info.status,
+            rows.append({"job_num": num, "run_id": rid, "status": ended.get(rid, run.info.status),
                          "label": run.data.tags.get("config_label", "?"), "seconds": float("nan"), "metric": None,
-                         "error": run.data.tags.get("error", ""), "overrides": run.data.tags.get("job_overrides", "")})
+                         "error": tracking.find_run(rid).data.tags.get("error", "") if rid in ended
+                         else run.data.tags.get("error", ""), "overrides": run.data.tags.get("job_overrides", "")})
     jobs = pd.DataFrame(rows, columns=list(JobRecord.__dataclass_fields__))
-    n = {s: int((jobs["status"] == s).sum()) for s in ("FINISHED", "REUSED", "FAILED")}
-    n_other = len(jobs) - sum(n.values())
+    n = {s: int((jobs["status"] == s).sum()) for s in ("FINISHED", "REUSED", "FAILED", "KILLED")}
+    n_other = len(jobs) - sum(n.values())          # still RUNNING (another machine's worker) or unknown
     expected = parent.n_jobs or len(jobs)
     missing = max(expected - len(jobs), 0)
-    failed = sorted(jobs.loc[~jobs["status"].isin(["FINISHED", "REUSED"]), "job_num"].astype(int).tolist())
-    status = "FAILED" if (n["FAILED"] or n_other or missing) else "FINISHED"
+    failed = sorted(jobs.loc[~jobs["status"].isin(OK_STATUSES), "job_num"].astype(int).tolist())
+    status = "KILLED" if interrupted else (
+        "FAILED" if (n["FAILED"] or n["KILLED"] or n_other or missing) else "FINISHED")
     lines = [f"sweep: {len(jobs)} of {expected} job(s) — {n['FINISHED']} trained, {n['REUSED']} reused, "
-             f"{n['FAILED']} failed" + (f", {n_other} not finished" if n_other else "")
-             + (f", {missing} never ran" if missing else "") + f" in {seconds:.0f} s"]
+             f"{n['FAILED']} failed" + (f", {n['KILLED']} killed" if n["KILLED"] else "")
+             + (f", {n_other} not finished" if n_other else "")
+             + (f", {missing} never ran" if missing else "") + f" in {seconds:.0f} s"
+             + (f" (interrupted by {interrupted})" if interrupted else "")]
     tracking.log_table(jobs, "jobs", run_id=parent.run_id)
-    ok_runs = jobs.loc[jobs["status"].isin(["FINISHED", "REUSED"]), "run_id"].tolist()
+    ok_runs = jobs.loc[jobs["status"].isin(OK_STATUSES), "run_id"].tolist()
     if ok_runs:
         from copacc.run.leaderboard import log_sweep_board
         try:
@@ -152,8 +250,16 @@ def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float) -> 
         except Exception as err:  # noqa: BLE001 - the sweep's runs stay; say why there is no board
             _log.exception("sweep: no leaderboard")
             lines.append(f"sweep: no leaderboard ({type(err).__name__}: {err})")
+    else:
+        lines.append("sweep: no leaderboard — no job finished")
+    for r in jobs.loc[~jobs["status"].isin(OK_STATUSES)].itertuples():
+        lines.append(f"sweep: job {r.job_num} {r.status} {r.label} — {r.error or 'no error recorded'}")
+    if missing:
+        lines.append(f"sweep: {missing} job(s) never ran; run the same command again: finished jobs are reused, "
+                     "the missing ones run")
     tracking.end_run(parent.run_id, status, tags={
         "n_jobs": expected, "n_finished": n["FINISHED"], "n_reused": n["REUSED"], "n_failed": n["FAILED"],
-        "n_not_finished": n_other + missing, "failed_jobs": ",".join(str(j) for j in failed)})
+        "n_killed": n["KILLED"], "n_not_finished": n_other, "n_never_ran": missing,
+        "failed_jobs": ",".join(str(j) for j in failed), **({"interrupted_by": interrupted} if interrupted else {})})
     lines.append(f"sweep: parent run {parent.run_id} ({status}) in MLflow experiment {parent.experiment!r}")
     return lines
