@@ -90,3 +90,20 @@ def test_mlflow_run_holds_everything(train_run, monkeypatch) -> None:
     mse = ((A_hat - es.profiles[idx]) ** 2).mean(axis=1)
     assert mse.mean() == pytest.approx(m["test/all/mse"], rel=1e-9)
     np.testing.assert_allclose(mse, pred["mse"].to_numpy(), rtol=1e-9)
+
+
+@pytest.mark.parametrize("override, expected", [
+    ("seed=abc", "config key 'seed': expected an integer >= 0 (the root seed of numpy's generators), got 'abc' (str)"),
+    ("seed=-1", "config key 'seed': expected an integer >= 0 (the root seed of numpy's generators), got -1 (int)"),
+    ("n_jobs=0", "config key 'n_jobs': expected an integer >= 1 (worker processes), got 0 (int)"),
+    ("progress=maybe", "config key 'progress': expected true or false, got 'maybe' (str)"),
+    ("logs=/no/such/logs", "config key 'logs': folder /no/such/logs does not exist"),
+])
+def test_a_bad_root_value_is_an_error_naming_its_key_and_leaves_nothing_behind(tmp_path, override, expected) -> None:
+    env = {**os.environ, "COPACC_MLRUNS": str(tmp_path / "mlruns")}
+    r = subprocess.run([sys.executable, "-m", "copacc.cli.train", f"cache_dir={tmp_path}/cache", override],
+                       cwd=tmp_path, capture_output=True, text=True, env=env, timeout=300)
+    log = r.stdout + r.stderr
+    assert r.returncode == 2, log[-2000:]
+    assert expected in log and "Traceback" not in log
+    assert not (tmp_path / "cache").exists()              # checked before any cache folder is touched
