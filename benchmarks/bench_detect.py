@@ -24,10 +24,10 @@ from pathlib import Path
 import pandas as pd
 from _results import append_rows, markdown
 
-from copacc.cli.detect import detect_folder
 from copacc.data.twin.config import LoggerConfig, TwinConfig
 from copacc.data.twin.dataset import cached_dataset
 from copacc.detect import KinematicDetector, LaneDetector, match_events
+from copacc.run.detect import detect_folder
 
 ROOT = Path(__file__).resolve().parents[1]
 KEYS = ("precision", "recall", "f1", "t0_mae_s", "t_end_mae_s", "t0_bias_s", "t_end_bias_s")

@@ -10,7 +10,8 @@ Usage::
 Writes the summary tables (CSV) and ``example_events.png`` into the Hydra run folder and returns
 the number of events. With ``report=true`` it also measures the logs as real ACC and human driving
 data are measured (:mod:`copacc.data.twin.realism`) and prints the numbers beside the references
-of ``conf/realism/default.yaml`` (``realism.csv`` in the run folder).
+of ``conf/realism/default.yaml`` (``realism.csv`` in the run folder). A thin wrapper over
+:func:`copacc.run.twin.run_twin`.
 """
 
 from __future__ import annotations
@@ -25,79 +26,20 @@ from omegaconf import DictConfig
 
 from copacc.data.twin.config import TwinConfigError
 from copacc.paths import HYDRA_CONFIG_PATH
-from copacc.run.data import build_twin_config
 
-__all__ = ["main", "run", "realism_report"]
+__all__ = ["main"]
 
 _log = logging.getLogger("copacc.twin")
-
-
-def run(cfg: DictConfig, run_dir: Path) -> int:
-    """Simulate (or reuse) the data set, print and save its summary and example figure."""
-    from copacc.data.twin.dataset import cached_dataset, simulate_dataset
-    from copacc.data.twin.logger import read_twin_parquet
-    from copacc.data.twin.summary import MODES, render_summary, summarize_events
-    from copacc.plots import plot_twin_examples
-
-    twin = build_twin_config(cfg)
-    if cfg.out_dir:
-        ds = simulate_dataset(twin, int(cfg.seed), Path(cfg.out_dir), n_jobs=int(cfg.n_jobs),
-                              progress=bool(cfg.progress))
-        reused = False
-    else:
-        ds, reused = cached_dataset(twin, int(cfg.seed), Path(cfg.cache_dir), n_jobs=int(cfg.n_jobs),
-                                    progress=bool(cfg.progress), force=bool(cfg.force))
-    _log.info("%s data set %s (fingerprint %s)", "reused cached" if reused else "simulated", ds.root,
-              ds.fingerprint[:12])
-    tables = summarize_events(ds.events)
-    render_summary(tables, title=f"twin data set seed={cfg.seed}  ({ds.root})")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    for name, df in tables.items():
-        df.to_csv(run_dir / f"{name}.csv")
-    ex = [ds.events[ds.events["mode"] == m].iloc[0] for m in MODES if (ds.events["mode"] == m).any()]
-    ex = ex[: int(cfg.n_examples)]
-    if ex and "parquet" in twin.logger.formats:
-        import pandas as pd
-        picked = pd.DataFrame(ex)
-        logs = {t: read_twin_parquet(ds.root / "logs" / f"{t}.parquet") for t in picked["trip"].unique()}
-        fig = plot_twin_examples(logs, picked, run_dir / "example_events.png")
-        _log.info("example events figure: %s", fig)
-    if cfg.get("report", False):
-        if "parquet" not in twin.logger.formats:
-            raise TwinConfigError("report=true measures the Parquet logs: twin.logger.formats must hold 'parquet'")
-        realism_report(ds.root, cfg.realism, run_dir, progress=bool(cfg.progress))
-    return len(ds.events)
-
-
-def realism_report(root: Path, refs: DictConfig | dict, run_dir: Path, progress: bool = True) -> "object":
-    """Measure the data set at ``root``, print the realism table beside ``refs``; save ``realism.csv`` / ``.md``."""
-    from omegaconf import OmegaConf
-
-    from copacc.data.twin.realism import measure_dataset, realism_table
-    from copacc.data.twin.summary import markdown_table, render_summary
-
-    measured = measure_dataset(root, progress=progress)
-    refs = OmegaConf.to_container(refs, resolve=True) if isinstance(refs, DictConfig) else refs
-    table = realism_table(measured, refs)
-    render_summary({"realism": table.drop(columns="source").set_index("quantity")},
-                   title="realism: logs at 10 Hz, speed 1 s moving average, v > 15 m/s", width=150)
-    n_out = int((table["verdict"] == "OUT OF BAND").sum())
-    _log.info("realism: %d of %d banded quantities out of band; following: ACC %.0f s, human %.0f s; "
-              "sources in realism.csv", n_out, int((table["verdict"] != "").sum()),
-              measured["acc_following_s"], measured["human_following_s"])
-    run_dir.mkdir(parents=True, exist_ok=True)
-    table.to_csv(run_dir / "realism.csv", index=False)
-    (run_dir / "realism.md").write_text(markdown_table(table))
-    return table
 
 
 @hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
 def main(cfg: DictConfig) -> int:
     """Entry point (``copacc-twin`` / ``python -m copacc.cli.twin``)."""
     from copacc.run.checks import ConfigError, check_root_config
+    from copacc.run.twin import run_twin
     try:
         check_root_config(cfg)
-        return run(cfg, Path(HydraConfig.get().runtime.output_dir))
+        return run_twin(cfg, Path(HydraConfig.get().runtime.output_dir))
     except TwinConfigError as err:
         _log.error("invalid twin configuration: %s", err)
         sys.exit(2)

@@ -110,7 +110,7 @@ def test_matching_rule() -> None:
 
 
 def test_detectors_on_the_default_twin(default_ds, tmp_path: Path) -> None:
-    from copacc.cli.detect import detect_folder
+    from copacc.run.detect import detect_folder
 
     truth = default_ds.events.rename(columns={"t0_s": "t0", "t_end_s": "t_end"})[["trip", "event", "t0", "t_end"]]
     lane, _ = detect_folder(default_ds.root / "logs", LaneDetector(), progress=False)
