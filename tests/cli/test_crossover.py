@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 
 import pandas as pd
 import pytest
 
 from copacc.run.crossover import crossover_command
-from tests.cli.test_sweep import DATA
 from tests.conftest import ROOT
+from tests.helpers import DATA
 
 pytestmark = pytest.mark.slow
 

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from tests.cli.test_twin_app import SMALL
 from tests.conftest import ROOT
+from tests.helpers import SMALL
 
 
 def test_detect_app_writes_annotations_and_scores(tmp_path: Path) -> None:

@@ -6,8 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tests.cli.test_twin_app import SMALL
 from tests.conftest import ROOT
+from tests.helpers import SMALL
 
 
 def _app(tmp: Path, *args: str) -> subprocess.CompletedProcess:
@@ -30,12 +30,12 @@ def test_main_job_builds_the_eventset_of_the_twin(tmp_path: Path) -> None:
 
 
 def test_app_builds_from_user_logs_with_a_channel_map(tmp_path: Path) -> None:
-    from tests.data.test_build_bad_input import UNITS, _ann, _write_log
+    from tests.helpers import UNITS, write_annotations, write_car_log
 
     logs = tmp_path / "logs"
     logs.mkdir()
-    _write_log(logs / "car1.csv")
-    _ann(tmp_path / "annotations.csv", [("car1", 1, 20.0, 28.0), ("car1", 2, 2.0, 4.0)])
+    write_car_log(logs / "car1.csv")
+    write_annotations(tmp_path / "annotations.csv", [("car1", 1, 20.0, 28.0), ("car1", 2, 2.0, 4.0)])
     (tmp_path / "trips.csv").write_text("trip,trip_type,driver\ncar1,shared,me\n")
     cmap = tmp_path / "testcar.yaml"
     cmap.write_text("_target_: copacc.data.ingest.channel_map.ChannelMap\nname: testcar\nchannels:\n" +

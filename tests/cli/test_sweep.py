@@ -14,10 +14,9 @@ import pytest
 
 from copacc.evaluate.metrics import PROFILE_METRICS
 from copacc.run.leaderboard import slug
-from tests.cli.test_train_app import MID
 from tests.conftest import ROOT
+from tests.helpers import DATA
 
-DATA = [o for o in MID if not o.startswith("model.")]      # the small twin, for any model
 EXPECTED = {f"test/{s}/{m}" for s in ("all", "override", "manual") for m in PROFILE_METRICS} | {
     "test/all/n_events", "test/override/n_events", "test/manual/n_events"}
 

@@ -13,9 +13,7 @@ import pandas as pd
 import pytest
 
 from tests.conftest import ROOT
-
-MID = ["twin.trips.trip1.n_events=10", "twin.trips.trip2.n_events=60", "twin.trips.trip3.n_events=50",
-       "twin.logger.formats=[parquet]", "n_jobs=1", "progress=false", "model.decoder.max_epochs=60"]
+from tests.helpers import MID
 
 
 @pytest.fixture(scope="module")

@@ -10,9 +10,7 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import ROOT
-
-SMALL = ["twin.trips.trip1.n_events=2", "twin.trips.trip2.n_events=2", "twin.trips.trip3.n_events=2",
-         "twin.logger.formats=[parquet]", "n_jobs=1", "progress=false"]
+from tests.helpers import SMALL
 
 
 def _app(tmp: Path, *args: str) -> subprocess.CompletedProcess:

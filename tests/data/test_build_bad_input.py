@@ -13,10 +13,7 @@ from copacc.data.build import BuildConfig, MissingChannelError, build_eventset
 from copacc.data.events import AnnotationError, read_annotations
 from copacc.data.features import REQUIRED_CHANNELS
 from copacc.data.ingest.channel_map import ChannelMap, ChannelMapError, load_channel_map
-
-UNITS = {"speed": "km/h", "target_distance": "m", "target_rel_speed": "km/h", "acc_state": "-",
-         "acc_set_speed": "km/h", "speed_limit": "km/h", "steering_angle": "deg", "accel_long": "g",
-         "accel_lat": "m/s^2", "throttle": "%"}
+from tests.helpers import UNITS, write_annotations, write_car_log
 
 
 def _car_map(**drop: bool) -> ChannelMap:
@@ -24,30 +21,9 @@ def _car_map(**drop: bool) -> ChannelMap:
     return ChannelMap("testcar", {c: {"source": f"CAN_{c}", "unit": u} for c, u in UNITS.items() if c not in drop})
 
 
-def _write_log(path: Path, duration: float = 60.0, rate: float = 20.0, gap: tuple[float, float] | None = None,
-               shuffle: bool = False) -> None:
-    t = np.arange(0, duration, 1 / rate)
-    v_kmh = 100 + 10 * np.sin(t / 10)
-    df = pd.DataFrame({"t": t, "CAN_speed": v_kmh, "CAN_target_distance": 60 + 0 * t,
-                       "CAN_target_rel_speed": -5 + 0 * t, "CAN_acc_state": np.where(t > 30, 3, 2),
-                       "CAN_acc_set_speed": 120 + 0 * t, "CAN_speed_limit": 130 + 0 * t,
-                       "CAN_steering_angle": np.sin(t), "CAN_accel_long": np.cos(t / 10) / 9.80665 / 3.6,
-                       "CAN_accel_lat": 0 * t, "CAN_throttle": np.where((t > 40) & (t < 45), 30.0, 0.0)})
-    if gap is not None:
-        df = df[(df["t"] < gap[0]) | (df["t"] > gap[1])]
-    if shuffle:
-        df = pd.concat([df.iloc[:100], df.iloc[[50]], df.iloc[100:]])     # a duplicated, out-of-order row
-    df.to_csv(path, index=False)
-
-
-def _ann(path: Path, rows: list[tuple[str, int, float, float]]) -> Path:
-    pd.DataFrame(rows, columns=["trip", "event", "t0", "t_end"]).to_csv(path, index=False)
-    return path
-
-
 def test_car_log_is_converted_and_classified(tmp_path: Path) -> None:
-    _write_log(tmp_path / "car1.csv")
-    ann = _ann(tmp_path / "ann.csv", [("car1", 1, 20.0, 28.0), ("car1", 2, 38.0, 50.0)])
+    write_car_log(tmp_path / "car1.csv")
+    ann = write_annotations(tmp_path / "ann.csv", [("car1", 1, 20.0, 28.0), ("car1", 2, 38.0, 50.0)])
     trips = pd.DataFrame({"trip": ["car1"], "trip_type": ["shared"], "driver": ["me"]})
     es, rep = build_eventset(tmp_path, ann, _car_map(), trips=trips, progress=False)
     assert es.n == 2 and rep.skipped.empty
@@ -61,8 +37,8 @@ def test_car_log_is_converted_and_classified(tmp_path: Path) -> None:
 
 
 def test_missing_required_channel_is_named(tmp_path: Path) -> None:
-    _write_log(tmp_path / "car1.csv")
-    ann = _ann(tmp_path / "ann.csv", [("car1", 1, 20.0, 28.0)])
+    write_car_log(tmp_path / "car1.csv")
+    ann = write_annotations(tmp_path / "ann.csv", [("car1", 1, 20.0, 28.0)])
     cm = ChannelMap("testcar", {c: {"source": f"CAN_{c}", "unit": u} for c, u in UNITS.items()
                                 if c != "throttle"})
     with pytest.raises(MissingChannelError, match="throttle"):
@@ -75,8 +51,8 @@ def test_missing_required_channel_is_named(tmp_path: Path) -> None:
 
 
 def test_annotations_outside_the_log_and_gaps_are_skipped_with_reasons(tmp_path: Path, caplog) -> None:
-    _write_log(tmp_path / "car1.csv", gap=(44.0, 46.0))
-    ann = _ann(tmp_path / "ann.csv", [("car1", 1, 2.0, 10.0), ("car1", 2, 55.0, 70.0), ("car1", 3, 40.0, 50.0),
+    write_car_log(tmp_path / "car1.csv", gap=(44.0, 46.0))
+    ann = write_annotations(tmp_path / "ann.csv", [("car1", 1, 2.0, 10.0), ("car1", 2, 55.0, 70.0), ("car1", 3, 40.0, 50.0),
                                      ("car1", 4, 20.0, 28.0)])
     with caplog.at_level(logging.WARNING):
         es, rep = build_eventset(tmp_path, ann, _car_map(), progress=False)
@@ -90,7 +66,7 @@ def test_annotations_outside_the_log_and_gaps_are_skipped_with_reasons(tmp_path:
 
 
 def test_bad_annotations_are_rejected_with_the_row(tmp_path: Path) -> None:
-    p = _ann(tmp_path / "a.csv", [("car1", 1, 20.0, 28.0), ("car1", 2, 30.0, 30.0)])
+    p = write_annotations(tmp_path / "a.csv", [("car1", 1, 20.0, 28.0), ("car1", 2, 30.0, 30.0)])
     with pytest.raises(AnnotationError, match=r"a.csv: row 2 .*t_end = 30.0 must be after t0"):
         read_annotations(p)
     pd.DataFrame({"trip": ["x"], "event": [1], "start": [1.0]}).to_csv(tmp_path / "b.csv", index=False)
@@ -99,8 +75,8 @@ def test_bad_annotations_are_rejected_with_the_row(tmp_path: Path) -> None:
 
 
 def test_non_monotonic_timestamps_are_fixed_and_reported(tmp_path: Path) -> None:
-    _write_log(tmp_path / "car1.csv", shuffle=True)
-    ann = _ann(tmp_path / "ann.csv", [("car1", 1, 20.0, 28.0)])
+    write_car_log(tmp_path / "car1.csv", shuffle=True)
+    ann = write_annotations(tmp_path / "ann.csv", [("car1", 1, 20.0, 28.0)])
     es, rep = build_eventset(tmp_path, ann, _car_map(), progress=False)
     assert es.n == 1
     assert any("duplicated" in f and "car1.csv" in f for f in rep.fixes)

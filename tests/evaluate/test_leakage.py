@@ -17,7 +17,7 @@ from sklearn.preprocessing import StandardScaler
 import copacc.evaluate.protocol as proto
 from copacc.evaluate.protocol import ProtocolConfig, run_protocol
 from copacc.zoo.basic_decoders import RidgeDecoder
-from copacc.zoo.clustering import WardClusterer
+from copacc.zoo.clustering import AgglomerativeClusterer
 from copacc.zoo.end_to_end import RidgeProfile
 from copacc.zoo.k_selection import SilhouetteStability
 from copacc.zoo.pipeline import HybridProfilePredictor
@@ -36,32 +36,32 @@ def _record(stage: str, M: np.ndarray) -> None:
     LOG.append((stage, _CURRENT[0], _rows(np.asarray(M, float))))
 
 
-class SpyWard(WardClusterer):
-    def fit(self, A, y=None):  # noqa: D102
+class SpyWard(AgglomerativeClusterer):
+    def fit(self, A, y=None):
         _record("cluster", A)
         return super().fit(A, y)
 
 
 class SpyStability(SilhouetteStability):
-    def select(self, A):  # noqa: D102
+    def select(self, A):
         _record("k_selection", A)
         return super().select(A)
 
 
 class SpyForest(RandomForestClassifier):
-    def fit(self, X, y, sample_weight=None):  # noqa: D102
+    def fit(self, X, y, sample_weight=None):
         _record("classifier", X)
         return super().fit(X, y, sample_weight)
 
 
 class SpyRidgeDecoder(RidgeDecoder):
-    def fit(self, X, y, labels=None):  # noqa: D102
+    def fit(self, X, y, labels=None):
         _record("decoder", X)
         return super().fit(X, y, labels=labels)
 
 
 class SpyRidgeProfile(RidgeProfile):
-    def fit(self, X, y, **kw):  # noqa: D102
+    def fit(self, X, y, **kw):
         _record("end_to_end", X)
         return super().fit(X, y, **kw)
 

@@ -8,8 +8,18 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from copacc.evaluate.statistics import (HIGHER_IS_BETTER, _cliques, bootstrap_ci, direction, friedman_nemenyi, holm,
-                                        nemenyi_q, paired_comparison, plot_critical_difference, ranks)
+from copacc.evaluate.statistics import (
+    HIGHER_IS_BETTER,
+    _cliques,
+    bootstrap_ci,
+    direction,
+    friedman_nemenyi,
+    holm,
+    nemenyi_q,
+    paired_comparison,
+    plot_critical_difference,
+    ranks,
+)
 
 
 # ------------------------------------------------------------------------------------- direction

@@ -17,8 +17,12 @@ from sklearn.utils.estimator_checks import check_estimator
 from threadpoolctl import threadpool_limits
 
 from copacc.zoo.base import input_kind
-from copacc.zoo.classifiers import (ScaledKNeighborsClassifier, ScaledLogisticRegression, WindowRocketClassifier,
-                                    fill_window_gaps)
+from copacc.zoo.classifiers import (
+    ScaledKNeighborsClassifier,
+    ScaledLogisticRegression,
+    WindowRocketClassifier,
+    fill_window_gaps,
+)
 from tests.conftest import ROOT
 
 CONFIGS = sorted((ROOT / "conf" / "model" / "classifier").glob("*.yaml"))

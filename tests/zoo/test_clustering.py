@@ -17,27 +17,11 @@ import yaml
 from sklearn.base import clone
 from sklearn.metrics import adjusted_rand_score
 
-from copacc.zoo.clustering import GaussianMixtureClusterer, KMeansClusterer, ProfileClusterer, WardClusterer
+from copacc.zoo.clustering import AgglomerativeClusterer, GaussianMixtureClusterer, KMeansClusterer, ProfileClusterer
 from copacc.zoo.ts_clustering import KShapeClusterer, SktimeClusterer, TslearnKMeansClusterer, z_normalise
+from tests.helpers import TAU, L, families
 
-L = 50
-TAU = np.linspace(0, 1, L)
 CONF = Path(__file__).resolve().parents[2] / "conf" / "model"
-
-# (amplitude m/s², peak time): mean profile values 1.23 > 0.40 > 0.24, so family k is ordered label k
-FAMILIES = [(2.0, 0.25), (1.0, 0.15), (0.3, 0.5)]
-
-
-def families(n: int = 20, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Three bump families of different heights, peak times and widths, with noise; (A (3n, L), family)."""
-    rng = np.random.default_rng(seed)
-    A, y = [], []
-    for k, (amp, tp) in enumerate(FAMILIES):
-        a = amp * rng.uniform(0.9, 1.1, (n, 1))
-        t = tp + 0.02 * rng.standard_normal((n, 1))
-        A.append(a * (TAU / t) * np.exp(1 - TAU / t) + 0.05 * rng.standard_normal((n, L)))
-        y.append(np.full(n, k))
-    return np.vstack(A), np.concatenate(y)
 
 
 def shifted(n: int = 20, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -51,9 +35,9 @@ def shifted(n: int = 20, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
 
 slow = pytest.mark.slow
 CLUSTERERS: dict[str, tuple[Callable[..., ProfileClusterer], tuple]] = {
-    "ward": (lambda **kw: WardClusterer(**kw), ()),
-    "average": (lambda **kw: WardClusterer(linkage="average", **kw), ()),
-    "complete": (lambda **kw: WardClusterer(linkage="complete", **kw), ()),
+    "ward": (lambda **kw: AgglomerativeClusterer(**kw), ()),
+    "average": (lambda **kw: AgglomerativeClusterer(linkage="average", **kw), ()),
+    "complete": (lambda **kw: AgglomerativeClusterer(linkage="complete", **kw), ()),
     "kmeans": (lambda **kw: KMeansClusterer(n_init=3, random_state=0, **kw), ()),
     "gmm": (lambda **kw: GaussianMixtureClusterer(n_init=1, random_state=0, **kw), ()),
     "dtw_kmeans": (lambda **kw: TslearnKMeansClusterer(max_iter=5, random_state=0, **kw), ()),
@@ -120,7 +104,7 @@ def test_bad_n_clusters_is_a_value_error_naming_it(name: str, k: object, data) -
 def test_time_shifted_family_stays_together_under_warping_but_euclidean_splits_it(name: str) -> None:
     A, fam = shifted()
     assert adjusted_rand_score(fam, KMeansClusterer(n_clusters=2, random_state=0).fit(A).labels_) < 0.3
-    assert adjusted_rand_score(fam, WardClusterer(n_clusters=2).fit(A).labels_) < 0.3
+    assert adjusted_rand_score(fam, AgglomerativeClusterer(n_clusters=2).fit(A).labels_) < 0.3
     # the pulses are up to 0.6 L = 30 samples apart: the DTW band must not forbid that alignment
     kw = {"sakoe_chiba_radius": None} if name.endswith("dtw_kmeans") else {}
     c = make(name, n_clusters=2, **kw).fit(A)

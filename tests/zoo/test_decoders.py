@@ -20,12 +20,13 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.estimator_checks import check_estimator
 
-import copacc.zoo.basic_decoders as basic_decoders
 import copacc.zoo.decoders as decoders
+from copacc.zoo.augment import augment_residuals
 from copacc.zoo.basic_decoders import CentroidDecoder, KnnDecoder, MlpDecoder, RidgeDecoder
-from copacc.zoo.decoders import Cnn1dDecoder, augment_residuals, soft_dtw, soft_dtw_divergence
+from copacc.zoo.decoders import Cnn1dDecoder
 from copacc.zoo.gp_decoder import GprDecoder
 from copacc.zoo.monitor import monitoring
+from copacc.zoo.soft_dtw import soft_dtw, soft_dtw_divergence
 from tests.conftest import ROOT
 
 FAST = dict(max_epochs=15, n_augment=1, patience=5)
@@ -83,7 +84,7 @@ def test_output_shape(L: int) -> None:
 def test_clone_and_get_params_round_trip() -> None:
     params = dict(embedding_dim=4, hidden=64, channels=(16, 8, 4), kernel_size=3, lr=1e-3, weight_decay=0.0,
                   max_epochs=7, batch_size=16, val_fraction=0.25, patience=3, noise_std=0.1, warp_max=0.05,
-                  n_augment=2, train_labels="predicted", loss="soft_dtw", random_state=11, n_threads=2)
+                  n_augment=2, loss="soft_dtw", random_state=11, n_threads=2)
     dec = Cnn1dDecoder(**params)
     assert {k: dec.get_params()[k] for k in params} == params
     assert set(dec.get_params()) == set(params)
@@ -137,9 +138,8 @@ def test_api_labels_optional_1d_targets_unknown_labels(dec) -> None:
         clone(dec).predict(X, lab)
 
 
-def test_centroid_decoder_is_reexported_and_torch_free_module() -> None:
-    assert decoders.CentroidDecoder is basic_decoders.CentroidDecoder
-    assert decoders.augment_residuals is basic_decoders.augment_residuals
+def test_the_light_decoders_module_is_torch_free_and_the_cnn_module_holds_only_the_cnn() -> None:
+    assert decoders.__all__ == ["Cnn1dDecoder"] and not hasattr(decoders, "CentroidDecoder")
     code = ("import sys, copacc.zoo.basic_decoders, copacc.zoo.classifiers; "
             "bad = [m for m in ('torch', 'sktime') if m in sys.modules]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)

@@ -7,8 +7,8 @@ import pytest
 from sklearn.base import clone
 from sklearn.ensemble import RandomForestClassifier
 
-from copacc.zoo.clustering import WardClusterer
-from copacc.zoo.decoders import CentroidDecoder
+from copacc.zoo.basic_decoders import CentroidDecoder
+from copacc.zoo.clustering import AgglomerativeClusterer
 from copacc.zoo.k_selection import BestSilhouette, FixedK, SilhouetteStability, stability_rule
 from copacc.zoo.pipeline import HybridProfilePredictor
 
@@ -51,7 +51,7 @@ def test_k_selection_on_profiles_with_known_structure() -> None:
 def test_ward_recovers_the_families_and_orders_them() -> None:
     from sklearn.metrics import adjusted_rand_score
     _, A, y = synthetic()
-    c = WardClusterer(n_clusters=3).fit(A)
+    c = AgglomerativeClusterer(n_clusters=3).fit(A)
     assert adjusted_rand_score(y, c.labels_) > 0.95
     assert np.all(np.diff(c.centroids_.mean(axis=1)) < 0)                        # cluster 0 = most aggressive
     np.testing.assert_allclose(c.centroids_[0], A[c.labels_ == 0].mean(axis=0))
@@ -59,7 +59,7 @@ def test_ward_recovers_the_families_and_orders_them() -> None:
 
 
 def _hybrid(k: object = None, decoder: object = None) -> HybridProfilePredictor:
-    return HybridProfilePredictor(WardClusterer(), k or FixedK(3),
+    return HybridProfilePredictor(AgglomerativeClusterer(), k or FixedK(3),
                                   RandomForestClassifier(n_estimators=50, random_state=0), decoder or CentroidDecoder())
 
 
@@ -96,14 +96,14 @@ def test_predicted_train_labels_keep_clusters_the_classifier_never_predicts() ->
     from sklearn.dummy import DummyClassifier
 
     from copacc.zoo.basic_decoders import RidgeDecoder
-    from copacc.zoo.clustering import WardClusterer
+    from copacc.zoo.clustering import AgglomerativeClusterer
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
     rng = np.random.default_rng(0)
     X = rng.normal(size=(40, 3))
     level = np.repeat([0.0, 1.0, 2.0], [30, 6, 4])
     A = level[:, None] + 0.01 * rng.normal(size=(40, 10))
-    p = HybridProfilePredictor(WardClusterer(), FixedK(3), DummyClassifier(), RidgeDecoder(),
+    p = HybridProfilePredictor(AgglomerativeClusterer(), FixedK(3), DummyClassifier(), RidgeDecoder(),
                                train_labels="predicted").fit(X, A)
     assert set(p.decoder_.classes_.tolist()) == {0, 1, 2}
     out = p.predict_with_labels(X, p.labels_)                 # every cluster decodes
@@ -111,13 +111,13 @@ def test_predicted_train_labels_keep_clusters_the_classifier_never_predicts() ->
 
 
 def test_k_selection_varies_the_pipeline_s_clusterer() -> None:
-    from copacc.zoo.clustering import GaussianMixtureClusterer, KMeansClusterer, WardClusterer
+    from copacc.zoo.clustering import AgglomerativeClusterer, GaussianMixtureClusterer, KMeansClusterer
     from copacc.zoo.k_selection import BicSelection, SilhouetteStability
     from copacc.zoo.pipeline import selector_for
     assert isinstance(selector_for(SilhouetteStability(), KMeansClusterer()).clusterer, KMeansClusterer)
-    own = WardClusterer(linkage="average")
+    own = AgglomerativeClusterer(linkage="average")
     assert selector_for(SilhouetteStability(clusterer=own), KMeansClusterer()).clusterer.linkage == "average"
-    assert selector_for(BicSelection(), WardClusterer()).clusterer is None          # Ward has no BIC: own default
+    assert selector_for(BicSelection(), AgglomerativeClusterer()).clusterer is None          # Ward has no BIC: own default
     assert isinstance(selector_for(BicSelection(), GaussianMixtureClusterer()).clusterer, GaussianMixtureClusterer)
 
 

@@ -11,11 +11,10 @@ import yaml
 from sklearn.base import clone
 from sklearn.metrics import silhouette_score
 
-from copacc.zoo.clustering import GaussianMixtureClusterer, KMeansClusterer, WardClusterer
-from copacc.zoo.k_selection import (BestSilhouette, BicSelection, FixedK, SilhouetteStability, k_range,
-                                    silhouette_curve)
+from copacc.zoo.clustering import AgglomerativeClusterer, GaussianMixtureClusterer, KMeansClusterer
+from copacc.zoo.k_selection import BestSilhouette, BicSelection, FixedK, SilhouetteStability, k_range, silhouette_curve
 from copacc.zoo.ts_clustering import TslearnKMeansClusterer
-from tests.zoo.test_clustering import L, families
+from tests.helpers import L, families
 
 CONF = Path(__file__).resolve().parents[2] / "conf" / "model" / "k_selection"
 
@@ -72,8 +71,8 @@ def test_bic_selection_random_state_reaches_the_clusterer_and_makes_it_reproduci
 
 
 def test_bic_selection_needs_a_clusterer_with_bic() -> None:
-    with pytest.raises(ValueError, match=r"WardClusterer sets no bic_"):
-        BicSelection(clusterer=WardClusterer()).fit(blobs())
+    with pytest.raises(ValueError, match=r"AgglomerativeClusterer sets no bic_"):
+        BicSelection(clusterer=AgglomerativeClusterer()).fit(blobs())
 
 
 def test_best_silhouette_finds_the_peak_and_stability_the_plateau() -> None:

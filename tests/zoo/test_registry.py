@@ -3,7 +3,6 @@ instantiates; every component fits and predicts inside a pipeline on a small Eve
 
 from __future__ import annotations
 
-
 import numpy as np
 import pytest
 import yaml
@@ -89,10 +88,10 @@ def _pipeline_with(c: Component):
     from sklearn.ensemble import RandomForestClassifier
 
     from copacc.zoo.basic_decoders import CentroidDecoder
-    from copacc.zoo.clustering import WardClusterer
+    from copacc.zoo.clustering import AgglomerativeClusterer
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
-    parts = {"clusterer": WardClusterer(), "k_selection": FixedK(3),
+    parts = {"clusterer": AgglomerativeClusterer(), "k_selection": FixedK(3),
              "classifier": RandomForestClassifier(n_estimators=20, random_state=0), "decoder": CentroidDecoder()}
     parts[c.slot] = c.build()
     return HybridProfilePredictor(**parts)

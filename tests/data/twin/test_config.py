@@ -9,7 +9,7 @@ import yaml
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 
-from copacc.data.twin.config import (AccConfig, LoggerConfig, TripConfig, TwinConfig, TwinConfigError)
+from copacc.data.twin.config import AccConfig, LoggerConfig, TripConfig, TwinConfig, TwinConfigError
 from tests.conftest import ROOT
 
 

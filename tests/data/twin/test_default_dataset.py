@@ -89,7 +89,7 @@ def test_each_intent_produces_its_acceleration_level(default_ds: TwinDataset) ->
 def test_overrides_happen_stuck_and_slow_as_in_the_paper(default_ds: TwinDataset) -> None:
     ev = default_ds.events
     ovr, acc = ev[ev["mode"] == "override"], ev[ev["mode"] == "accepted_acc"]
-    deficit = lambda e: (130 - 5) / 3.6 - e["speed_t0_mps"]  # noqa: E731  desired speed 125 km/h
+    deficit = lambda e: (130 - 5) / 3.6 - e["speed_t0_mps"]
     assert deficit(ovr).median() > deficit(acc).median()
     assert ovr["speed_t0_mps"].median() < acc["speed_t0_mps"].median()
     assert ovr["gap_t0_m"].median() < acc["gap_t0_m"].median()
