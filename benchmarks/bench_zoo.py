@@ -56,8 +56,8 @@ def _model(c) -> object:
 
 def _time_component(c, model, tr, te) -> float:
     from copacc.zoo.base import input_kind
-    from copacc.zoo.clustering import WardClusterer
-    ward = WardClusterer(n_clusters=3).fit(tr.profiles)
+    from copacc.zoo.clustering import AgglomerativeClusterer
+    ward = AgglomerativeClusterer(n_clusters=3).fit(tr.profiles)
     y = ward.labels_
     t = time.perf_counter()
     if c.slot == "clusterer":

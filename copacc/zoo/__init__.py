@@ -9,7 +9,7 @@ from typing import Any
 
 _WHERE = {
     # clusterers
-    "WardClusterer": "clustering", "KMeansClusterer": "clustering", "GaussianMixtureClusterer": "clustering",
+    "AgglomerativeClusterer": "clustering", "KMeansClusterer": "clustering", "GaussianMixtureClusterer": "clustering",
     "TslearnKMeansClusterer": "ts_clustering", "KShapeClusterer": "ts_clustering", "SktimeClusterer": "ts_clustering",
     # K selection
     "SilhouetteStability": "k_selection", "BestSilhouette": "k_selection", "BicSelection": "k_selection",

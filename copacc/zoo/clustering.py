@@ -21,7 +21,7 @@ Examples
 --------
 >>> import numpy as np
 >>> A = np.vstack([np.zeros((5, 10)), np.ones((5, 10))])
->>> c = WardClusterer(n_clusters=2).fit(A)
+>>> c = AgglomerativeClusterer(n_clusters=2).fit(A)
 >>> c.labels_.tolist(), c.centroids_[:, 0].tolist()
 ([1, 1, 1, 1, 1, 0, 0, 0, 0, 0], [1.0, 0.0])
 >>> KMeansClusterer(n_clusters=2, random_state=0).fit(A).predict(np.full((1, 10), 0.9)).tolist()
@@ -40,7 +40,7 @@ from sklearn.decomposition import PCA
 from sklearn.mixture import GaussianMixture
 from sklearn.utils.validation import check_is_fitted, validate_data
 
-__all__ = ["ProfileClusterer", "WardClusterer", "KMeansClusterer", "GaussianMixtureClusterer", "order_clusters"]
+__all__ = ["ProfileClusterer", "AgglomerativeClusterer", "KMeansClusterer", "GaussianMixtureClusterer", "order_clusters"]
 
 
 def order_clusters(A: np.ndarray, labels: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -88,7 +88,7 @@ class ProfileClusterer(ClusterMixin, BaseEstimator):
         """Hook run at the end of ``fit``, once the order is known (e.g. to order method centres)."""
 
     # --- public API
-    def fit(self, A: np.ndarray, y: None = None) -> "ProfileClusterer":
+    def fit(self, A: np.ndarray, y: None = None) -> ProfileClusterer:
         """Cluster profiles ``A`` (N, L); sets ``labels_``, ``centroids_``, ``n_clusters_``, ``n_features_in_``."""
         A = validate_data(self, A, dtype=np.float64)
         self._check_n_clusters(len(A))
@@ -145,8 +145,10 @@ class ProfileClusterer(ClusterMixin, BaseEstimator):
         return np.asarray(per_raw)[self._unmap]
 
 
-class WardClusterer(ProfileClusterer):
-    """Agglomerative clustering of L-point profiles (Euclidean distance, Ward linkage by default).
+class AgglomerativeClusterer(ProfileClusterer):
+    """Agglomerative clustering of L-point profiles (Euclidean distance, Ward linkage by default: the paper's).
+
+    Backs the ``ward``, ``average`` and ``complete`` clusterer configs (one class, the linkage a parameter).
 
     ``predict`` assigns the nearest centroid (Euclidean).
 
@@ -160,7 +162,7 @@ class WardClusterer(ProfileClusterer):
     Examples
     --------
     >>> A = np.array([[0.0, 0.1], [0.1, 0.0], [3.0, 3.0], [3.1, 2.9], [3.0, 3.1]])
-    >>> WardClusterer(n_clusters=2, linkage="average").fit(A).labels_.tolist()
+    >>> AgglomerativeClusterer(n_clusters=2, linkage="average").fit(A).labels_.tolist()
     [1, 1, 0, 0, 0]
     """
 
@@ -170,6 +172,10 @@ class WardClusterer(ProfileClusterer):
 
     def _fit(self, A: np.ndarray) -> np.ndarray:
         return AgglomerativeClustering(n_clusters=self.n_clusters, linkage=self.linkage).fit_predict(A)
+
+
+#: the class's name before it was renamed (it always took ``linkage``): models logged under it still load
+WardClusterer = AgglomerativeClusterer
 
 
 class KMeansClusterer(ProfileClusterer):

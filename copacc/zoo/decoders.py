@@ -18,13 +18,13 @@ decoders are in :mod:`copacc.zoo.basic_decoders`; the centroid decoder is re-exp
     only. Each epoch's validation loss goes to :func:`copacc.zoo.monitor.report` (Optuna pruning).
 :func:`soft_dtw`, :func:`soft_dtw_divergence`
     The differentiable soft-DTW (Cuturi & Blondel 2017) behind ``Cnn1dDecoder(loss="soft_dtw")``;
-    implemented in :mod:`copacc.zoo.soft_dtw`, re-exported here.
+    in :mod:`copacc.zoo.soft_dtw`.
 
 **Which labels to train on.** Eq. (residual_curve) defines the residual with the event's own cluster
 label, ``r_i = a_i - a*_{y_i}``, which implies training the decoder on the *true* labels ``y_i``,
 while at inference it receives the classifier's ``y_hat`` (the overview of Section III also speaks of
 conditioning "on the predicted cluster label"). The decoders use whatever labels they are given;
-``Cnn1dDecoder.train_labels`` ("true" or "predicted") only records the pipeline's choice.
+the pipeline chooses them (``HybridProfilePredictor(train_labels="true" | "predicted")``).
 
 Examples
 --------
@@ -49,26 +49,15 @@ from sklearn.preprocessing import StandardScaler
 from torch import nn
 
 from copacc.zoo.augment import augment_residuals  # looked up here at call time (tests spy on it)
-from copacc.zoo.basic_decoders import MIN_TRAIN_EVENTS, BaseResidualDecoder, CentroidDecoder
+from copacc.zoo.basic_decoders import BaseResidualDecoder
+from copacc.zoo.soft_dtw import SOFT_DTW_GAMMA, soft_dtw_divergence
 from copacc.zoo.torch_loop import sgd_epoch, torch_fit_session, torch_threads, train_early_stopping
-from copacc.zoo.soft_dtw import SOFT_DTW_GAMMA, soft_dtw, soft_dtw_divergence
 
-__all__ = [
-    "Cnn1dDecoder",
-    # re-exported from copacc.zoo.soft_dtw
-    "soft_dtw",
-    "soft_dtw_divergence",
-    "SOFT_DTW_GAMMA",
-    # re-exported from copacc.zoo.basic_decoders and copacc.zoo.augment
-    "CentroidDecoder",
-    "augment_residuals",
-    "MIN_TRAIN_EVENTS",
-]
+__all__ = ["Cnn1dDecoder"]
 
 _log = logging.getLogger(__name__)
 
 _LOSSES = ("mse", "soft_dtw")
-_TRAIN_LABELS = ("true", "predicted")
 
 # --------------------------------------------------------------------------------------------------
 # 1D-CNN decoder
@@ -190,10 +179,6 @@ class Cnn1dDecoder(BaseResidualDecoder):
         Maximal temporal-warp displacement as a fraction of L, in [0, 0.5).
     n_augment : int
         Augmented copies per training event and epoch (0: no augmentation).
-    train_labels : {"true", "predicted"}
-        Recorded for the pipeline: which labels it passes to :meth:`fit`. The paper's Eq.
-        ``r_i = a_i - a*_{y_i}`` implies training on the true cluster labels, while predicting
-        with the classifier's labels. The decoder itself uses the labels it is given.
     loss : {"mse", "soft_dtw"}
         Training and validation loss.
     random_state : int or None
@@ -246,7 +231,7 @@ class Cnn1dDecoder(BaseResidualDecoder):
     def __init__(self, embedding_dim: int = 8, hidden: int = 128, channels: tuple[int, ...] = (32, 16),
                  kernel_size: int = 5, lr: float = 2e-3, weight_decay: float = 1e-4, max_epochs: int = 400,
                  batch_size: int = 32, val_fraction: float = 0.2, patience: int = 40, noise_std: float = 0.05,
-                 warp_max: float = 0.1, n_augment: int = 3, train_labels: str = "true", loss: str = "mse",
+                 warp_max: float = 0.1, n_augment: int = 3, loss: str = "mse",
                  random_state: int | None = 0, n_threads: int = 1) -> None:
         self.embedding_dim = embedding_dim
         self.hidden = hidden
@@ -261,7 +246,6 @@ class Cnn1dDecoder(BaseResidualDecoder):
         self.noise_std = noise_std
         self.warp_max = warp_max
         self.n_augment = n_augment
-        self.train_labels = train_labels
         self.loss = loss
         self.random_state = random_state
         self.n_threads = n_threads
@@ -288,8 +272,6 @@ class Cnn1dDecoder(BaseResidualDecoder):
             raise ValueError(f"noise_std must be >= 0; got {self.noise_std}")
         if not 0 <= self.warp_max < 0.5:
             raise ValueError(f"warp_max must be in [0, 0.5); got {self.warp_max}")
-        if self.train_labels not in _TRAIN_LABELS:
-            raise ValueError(f"train_labels must be one of {_TRAIN_LABELS}; got {self.train_labels!r}")
         if self.loss not in _LOSSES:
             raise ValueError(f"loss must be one of {_LOSSES}; got {self.loss!r}")
         if self.random_state is not None and not isinstance(self.random_state, Integral):

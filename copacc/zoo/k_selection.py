@@ -41,7 +41,7 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.metrics import silhouette_score
 from sklearn.utils.validation import validate_data
 
-from copacc.zoo.clustering import GaussianMixtureClusterer, WardClusterer
+from copacc.zoo.clustering import AgglomerativeClusterer, GaussianMixtureClusterer
 
 __all__ = ["KSelector", "SilhouetteStability", "BestSilhouette", "BicSelection", "GapStatistic", "FixedK",
            "stability_rule", "silhouette_curve", "k_range", "within_dispersion"]
@@ -77,7 +77,7 @@ def k_range(n: int, k_min: int, k_max: int) -> range:
 def silhouette_curve(A: np.ndarray, k_min: int, k_max: int, clusterer: object | None = None) -> dict[int, float]:
     """Silhouette score of the clustering for each K in [k_min, min(k_max, N - 1)].
 
-    The clusterer (default :class:`WardClusterer`) is cloned with ``n_clusters=K``; the silhouette
+    The clusterer (default :class:`AgglomerativeClusterer`) is cloned with ``n_clusters=K``; the silhouette
     is always the Euclidean one on the profiles, whatever distance the clusterer uses (DTW, k-Shape).
     A clustering with a single non-empty cluster scores -1.
 
@@ -88,7 +88,7 @@ def silhouette_curve(A: np.ndarray, k_min: int, k_max: int, clusterer: object | 
     {2: 1.0, 3: 0.58}
     """
     A = np.asarray(A, float)
-    base = clusterer if clusterer is not None else WardClusterer()
+    base = clusterer if clusterer is not None else AgglomerativeClusterer()
     out = {}
     for k in k_range(len(A), k_min, k_max):
         lab = clone(base).set_params(n_clusters=k).fit(A).labels_
@@ -105,7 +105,7 @@ class KSelector(BaseEstimator):
     def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:   # pragma: no cover - abstract
         raise NotImplementedError
 
-    def fit(self, A: np.ndarray, y: None = None) -> "KSelector":
+    def fit(self, A: np.ndarray, y: None = None) -> KSelector:
         """Choose K for profiles ``A`` (N, L): sets ``k_``, ``scores_`` (K -> score), ``n_features_in_``."""
         A = validate_data(self, A, dtype=np.float64)
         scores, k = self._fit(A)
@@ -130,7 +130,7 @@ class SilhouetteStability(KSelector):
     absolute : bool
         Use ``|s(K) - s(K+1)|`` instead of the signed drop.
     clusterer : estimator, optional
-        Clusterer whose ``n_clusters`` is varied (default :class:`WardClusterer`).
+        Clusterer whose ``n_clusters`` is varied (default :class:`AgglomerativeClusterer`).
 
     Examples
     --------
@@ -162,7 +162,7 @@ class BestSilhouette(KSelector):
     k_min, k_max : int
         Range of K evaluated (inclusive).
     clusterer : estimator, optional
-        Clusterer whose ``n_clusters`` is varied (default :class:`WardClusterer`).
+        Clusterer whose ``n_clusters`` is varied (default :class:`AgglomerativeClusterer`).
 
     Examples
     --------
@@ -268,7 +268,7 @@ class GapStatistic(KSelector):
     min_cluster_size : int
         Smallest cluster a chosen K may leave (>= 1).
     clusterer : estimator, optional
-        Clusterer whose ``n_clusters`` is varied (default :class:`WardClusterer`), on profiles and references.
+        Clusterer whose ``n_clusters`` is varied (default :class:`AgglomerativeClusterer`), on profiles and references.
     random_state : int or None
         Seed of the reference draws.
 
@@ -295,7 +295,7 @@ class GapStatistic(KSelector):
             if not isinstance(v, numbers.Integral) or isinstance(v, bool) or v < lo:
                 raise ValueError(f"k_selection.{name} = {v!r} is invalid: expected an integer >= {lo}")
         ks = list(k_range(len(A), self.k_min, self.k_max))
-        base = self.clusterer if self.clusterer is not None else WardClusterer()
+        base = self.clusterer if self.clusterer is not None else AgglomerativeClusterer()
         rng = np.random.default_rng(self.random_state)
         mean = A.mean(axis=0)
         _, _, Vt = np.linalg.svd(A - mean, full_matrices=False)     # Vt (r, L): principal axes

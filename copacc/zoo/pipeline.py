@@ -26,12 +26,12 @@ Examples
 --------
 >>> import numpy as np
 >>> from sklearn.tree import DecisionTreeClassifier
->>> from copacc.zoo.clustering import WardClusterer
+>>> from copacc.zoo.clustering import AgglomerativeClusterer
 >>> from copacc.zoo.k_selection import FixedK
->>> from copacc.zoo.decoders import CentroidDecoder
+>>> from copacc.zoo.basic_decoders import CentroidDecoder
 >>> rng = np.random.default_rng(0)
 >>> X = rng.normal(size=(40, 3)); A = np.where(X[:, :1] > 0, 1.0, 0.0) + 0.01 * rng.normal(size=(40, 8))
->>> p = HybridProfilePredictor(WardClusterer(), FixedK(2), DecisionTreeClassifier(random_state=0),
+>>> p = HybridProfilePredictor(AgglomerativeClusterer(), FixedK(2), DecisionTreeClassifier(random_state=0),
 ...                            CentroidDecoder()).fit(X, A)
 >>> p.predict(X).shape, p.k_
 ((40, 8), 2)
@@ -119,7 +119,7 @@ class HybridProfilePredictor(BaseProfilePredictor):
         return X if W is None else W
 
     def fit(self, X: Any, y: Any, clusters: tuple[np.ndarray, np.ndarray] | None = None,
-            windows: Any = None) -> "HybridProfilePredictor":
+            windows: Any = None) -> HybridProfilePredictor:
         """Fit on contexts ``X`` (N, F) and profiles ``y`` = A (N, L).
 
         ``clusters=(labels, centroids)`` skips the clustering and uses given ones (the protocol's
@@ -129,7 +129,7 @@ class HybridProfilePredictor(BaseProfilePredictor):
         return super().fit(X, y, clusters=clusters, windows=windows)
 
     def _fit(self, X: np.ndarray, A: np.ndarray, clusters: tuple[np.ndarray, np.ndarray] | None = None,
-             windows: Any = None) -> "HybridProfilePredictor":
+             windows: Any = None) -> HybridProfilePredictor:
         self.timings_ = {}
         t = time.perf_counter()
         if self.train_labels not in ("true", "predicted"):

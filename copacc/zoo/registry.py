@@ -48,9 +48,9 @@ def _tiny_hybrid() -> dict[str, Any]:
     from sklearn.tree import DecisionTreeClassifier
 
     from copacc.zoo.basic_decoders import CentroidDecoder
-    from copacc.zoo.clustering import WardClusterer
+    from copacc.zoo.clustering import AgglomerativeClusterer
     from copacc.zoo.k_selection import FixedK
-    return {"clusterer": WardClusterer(), "k_selection": FixedK(2),
+    return {"clusterer": AgglomerativeClusterer(), "k_selection": FixedK(2),
             "classifier": DecisionTreeClassifier(random_state=0), "decoder": CentroidDecoder()}
 
 
@@ -99,9 +99,9 @@ _Z = "copacc.zoo."
 _SK = "sklearn."
 REGISTRY: tuple[Component, ...] = (
     # --- clusterers (conf/model/clusterer/)
-    _c("ward", "clusterer", _Z + "clustering.WardClusterer", paper=True),
-    _c("average", "clusterer", _Z + "clustering.WardClusterer", {"linkage": "average"}),
-    _c("complete", "clusterer", _Z + "clustering.WardClusterer", {"linkage": "complete"}),
+    _c("ward", "clusterer", _Z + "clustering.AgglomerativeClusterer", paper=True),
+    _c("average", "clusterer", _Z + "clustering.AgglomerativeClusterer", {"linkage": "average"}),
+    _c("complete", "clusterer", _Z + "clustering.AgglomerativeClusterer", {"linkage": "complete"}),
     _c("kmeans", "clusterer", _Z + "clustering.KMeansClusterer", {"n_init": 2, "random_state": 0}),
     _c("gmm", "clusterer", _Z + "clustering.GaussianMixtureClusterer", {"n_init": 1, "random_state": 0}),
     _c("dtw_kmeans", "clusterer", _Z + "ts_clustering.TslearnKMeansClusterer",

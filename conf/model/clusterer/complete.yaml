@@ -1,4 +1,4 @@
 # Agglomerative clustering with complete linkage (largest pairwise Euclidean distance between clusters)
-_target_: copacc.zoo.clustering.WardClusterer
+_target_: copacc.zoo.clustering.AgglomerativeClusterer
 n_clusters: 3            # replaced by the K selector's choice at fit time
 linkage: complete

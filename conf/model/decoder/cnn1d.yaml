@@ -14,7 +14,6 @@ patience: 40
 noise_std: 0.05          # augmentation (training part only): Gaussian noise, x the residuals' SD
 warp_max: 0.1            # augmentation: temporal warping, max displacement as a fraction of L
 n_augment: 3
-train_labels: "true"
 loss: mse
 random_state: ${seed}
 n_threads: 1             # torch intra-op threads during fit/predict (1 is fastest for these tiny batches)
