@@ -16,11 +16,13 @@ STAMP  := $(VENV)/.copacc-installed
 TORCH_INDEX ?= https://download.pytorch.org/whl/cpu
 # `make lock TORCH_FIND_LINKS=<folder>` resolves torch from a folder of wheels instead of the index.
 TORCH_FIND_LINKS ?=
+# pytest-xdist worker processes for the test targets (`make test TEST_WORKERS=0` runs in one process)
+TEST_WORKERS ?= 2
 # $(call install_torch,<venv>): the lock's torch, hash-checked, from pip's own sources or TORCH_INDEX
 install_torch = $(1)/bin/pip install --quiet --no-deps --require-hashes --no-index -r $(VENV)/torch.lock 2>/dev/null \
   || $(1)/bin/pip install --quiet --no-deps --require-hashes --index-url $(TORCH_INDEX) -r $(VENV)/torch.lock
 
-.PHONY: run test test-slow test-all results crossover docs bench bench-fleet lock check-lowest venv deps unlocked clean
+.PHONY: run test lint test-slow test-all results crossover docs bench bench-fleet lock check-lowest venv deps unlocked clean
 
 venv: $(STAMP)
 
@@ -44,14 +46,18 @@ $(STAMP): $(DEPS)
 run: $(STAMP)
 	$(PY) -m copacc.cli.train experiment=paper
 
-test: $(STAMP)
-	$(PY) -m pytest -m "not slow" -q
+test: $(STAMP) lint
+	$(PY) -m pytest -m "not slow" -q -n $(TEST_WORKERS)
+
+# ruff with the rules of pyproject.toml's [tool.ruff] (part of `make test`, so CI runs it)
+lint: $(STAMP)
+	$(VENV)/bin/ruff check copacc tests benchmarks
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -m slow -q
+	$(PY) -m pytest -m slow -q -n $(TEST_WORKERS)
 
 test-all: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS)
 
 # The default leaderboard (paper pipeline, ablations, end-to-end baselines; protocol cv) on the
 # default twin, then docs/results.md and the README's headline table from the MLflow store.
