@@ -29,7 +29,7 @@ def bench(name: str, cfg: TwinConfig, seed: int) -> dict[str, object]:
     es, rep = build_eventset(ds.root / "logs", ds.root / "annotations.csv", trips=ds.root / "trips.csv",
                              progress=True)
     wall = time.perf_counter() - t
-    reasons = rep.skipped["reason"].str.split(" [(\[]", regex=True).str[0].value_counts().to_dict()
+    reasons = rep.skipped["reason"].str.split(r" [(\[]", regex=True).str[0].value_counts().to_dict()
     return {"case": name, "trips": len(ds.trips), "events": es.n, "skipped": len(rep.skipped),
             "wall_s": round(wall, 2), "events_per_s": round(es.n / wall, 1),
             "skip_reasons": "; ".join(f"{k}: {v}" for k, v in reasons.items())}

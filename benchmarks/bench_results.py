@@ -18,6 +18,7 @@ from pathlib import Path
 
 from _results import RESULTS
 
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--configs", nargs="*", default=None)

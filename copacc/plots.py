@@ -86,7 +86,7 @@ def plot_twin_examples(logs: dict[str, dict[str, pd.DataFrame]], events: pd.Data
         lo, hi = t0 - pre_s, te + post_s
 
         def win(df: pd.DataFrame) -> pd.DataFrame:
-            return df[(df["t"] >= lo) & (df["t"] <= hi)]
+            return df[(df["t"] >= lo) & (df["t"] <= hi)]  # noqa: B023 - called in this iteration
 
         dyn, rad, ped, hmi = win(g["dynamics"]), win(g["radar"]), win(g["pedals"]), win(g["acc_hmi"])
         ax = axes[:, j]

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from copacc.data.eventset import EventSet
 from copacc.data.events import EventConfig, classify_mode, read_annotations
+from copacc.data.eventset import EventSet
 from copacc.data.features import FEATURE_NAMES, REQUIRED_CHANNELS, context_features
 from copacc.data.ingest.channel_map import ChannelMap, ChannelMapError
 from copacc.data.ingest.raw import RawLog
@@ -137,7 +137,7 @@ def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: 
     lo, hi = float(t[0]), float(t[-1])
     for r in ann.itertuples():
         def skip(reason: str) -> None:
-            skipped.append({"trip": r.trip, "event": r.event, "reason": reason})
+            skipped.append({"trip": r.trip, "event": r.event, "reason": reason})  # noqa: B023 - called in this iteration
         a, b = r.t0 - ctx_s, r.t_end
         if a < lo or b > hi:
             skip(f"window [{a:.2f}, {b:.2f}] s is outside the log span [{lo:.2f}, {hi:.2f}] s")

@@ -55,7 +55,7 @@ class EventSet:
     meta: dict[str, Any] = field(default_factory=dict)
 
     @classmethod
-    def from_arrays(cls, **kw: Any) -> "EventSet":
+    def from_arrays(cls, **kw: Any) -> EventSet:
         for k in ("mode", "trip", "driver"):
             kw[k] = np.asarray(kw[k], dtype=object).astype(str)
         kw["event"] = np.asarray(kw["event"], dtype=np.int64)
@@ -85,7 +85,7 @@ class EventSet:
     def L(self) -> int:
         return int(self.profiles.shape[1])
 
-    def subset(self, mask: np.ndarray) -> "EventSet":
+    def subset(self, mask: np.ndarray) -> EventSet:
         """The events where ``mask`` (bool or index array) selects."""
         idx = np.arange(self.n)[mask]
         return EventSet(self.contexts[idx], self.profiles[idx], self.durations_s[idx], self.mode[idx],
@@ -151,7 +151,7 @@ class EventSet:
         return folder
 
     @classmethod
-    def load(cls, folder: str | Path) -> "EventSet":
+    def load(cls, folder: str | Path) -> EventSet:
         """Read an EventSet written by :meth:`save`; checks the fingerprint."""
         import pyarrow.parquet as pq
 

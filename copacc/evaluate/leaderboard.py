@@ -41,8 +41,15 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
-from copacc.evaluate.statistics import (FriedmanResult, bootstrap_ci, direction, friedman_nemenyi, holm,
-                                        paired_comparison, ranks)
+from copacc.evaluate.statistics import (
+    FriedmanResult,
+    bootstrap_ci,
+    direction,
+    friedman_nemenyi,
+    holm,
+    paired_comparison,
+    ranks,
+)
 
 __all__ = ["Board", "build_board", "unit_values", "decomposes", "distinct_labels", "DEFAULT_METRICS", "to_markdown"]
 
@@ -73,7 +80,7 @@ def distinct_labels(labels: Sequence[str]) -> tuple[list[str], list[str]]:
 
 def decomposes(metric: str) -> bool:
     """Whether ``metric`` is a mean of per-event values (``[hybrid/]test/<subset>/<name>``)."""
-    return bool(_DECOMPOSED.match(metric)) and not metric.endswith("/n_events") and not metric.split("/")[-1] in (
+    return bool(_DECOMPOSED.match(metric)) and not metric.endswith("/n_events") and metric.split("/")[-1] not in (
         "accuracy", "precision_macro", "recall_macro", "f1_macro", "ari_intent")
 
 

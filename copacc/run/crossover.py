@@ -426,7 +426,7 @@ def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("READM
     if readme is not None and readme.is_file():
         head = [f"![crossover](docs/crossover/{fig.name})", "", *pivot(est, "mse"), "", *pivot(est, "w1_peak"), "",
                 *(f"- {v}" for v in verdicts(cmp, ("mse", "w1_peak"))), "",
-                f"Numbers, intervals and every paired test: [docs/crossover.md](docs/crossover.md) "
+                "Numbers, intervals and every paired test: [docs/crossover.md](docs/crossover.md) "
                 "(`python -m copacc.cli.crossover`)."]
         readme.write_text(replace_block(readme.read_text(), "\n".join(head), _START, _END))
     if col.parent_run_ids:                    # logged to the (first) sweep the page describes

@@ -36,7 +36,7 @@ _BLOCK = re.compile(r"<!-- gen:([a-z0-9_-]+) -->\n(.*?)\n?<!-- /gen:\1 -->", re.
 def markdown_table(df: pd.DataFrame, index: bool = True, floatfmt: str = "{:.3g}") -> str:
     """A DataFrame as a Markdown table (floats by ``floatfmt``)."""
     d = df.reset_index() if index else df
-    fmt = lambda v: floatfmt.format(v) if isinstance(v, (float, np.floating)) else str(v)  # noqa: E731
+    fmt = lambda v: floatfmt.format(v) if isinstance(v, (float, np.floating)) else str(v)
     lines = ["| " + " | ".join(map(str, d.columns)) + " |", "|" + "---|" * len(d.columns)]
     lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in d.itertuples(index=False)]
     return "\n".join(lines)

@@ -38,8 +38,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 from threadpoolctl import threadpool_limits
 
-from copacc.run.identity import (TAG_CODE, TAG_CONFIG_ID, TAG_CONFIG_LABEL, TAG_RUN_KEY, code_digest, config_id,
-                                 run_key)
+from copacc.run.identity import TAG_CODE, TAG_CONFIG_ID, TAG_CONFIG_LABEL, TAG_RUN_KEY, code_digest, config_id, run_key
 
 __all__ = ["TrainOutcome", "fit_and_log", "logged_params", "PAPER"]
 

@@ -67,7 +67,7 @@ class PruningReporter:
         self._last_raw: int | None = None
         self._best = float("inf")
 
-    def __call__(self, step: int, value: float) -> None:  # noqa: D102 - see the class docstring
+    def __call__(self, step: int, value: float) -> None:
         step = int(step)
         if self._last_raw is not None and step <= self._last_raw:   # a new fit: epochs start again
             self._offset = (self.last_step or 0) + 1 - step

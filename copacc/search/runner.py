@@ -39,8 +39,15 @@ from copacc.search.pruning import PruningReporter, make_pruner
 from copacc.search.records import StudyRecord
 from copacc.search.sampler import make_sampler
 from copacc.search.space import NODE, decode_params, param_overrides, sample_params
-from copacc.search.storage import (FINISHED, StaleTrialCallback, check_study, create_study, fail_running_trials,
-                                   safe_url, trial_counts)
+from copacc.search.storage import (
+    FINISHED,
+    StaleTrialCallback,
+    check_study,
+    create_study,
+    fail_running_trials,
+    safe_url,
+    trial_counts,
+)
 
 __all__ = ["SearchStopped", "SearchWorker", "run_search"]
 

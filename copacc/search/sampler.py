@@ -66,20 +66,20 @@ class TrialSeededSampler(optuna.samplers.BaseSampler):
             self._number = trial.number
         return self._inner
 
-    def before_trial(self, study: optuna.Study, trial: FrozenTrial) -> None:  # noqa: D102
+    def before_trial(self, study: optuna.Study, trial: FrozenTrial) -> None:
         self._for(trial).before_trial(study, trial)
 
-    def infer_relative_search_space(self, study: optuna.Study, trial: FrozenTrial) -> dict:  # noqa: D102
+    def infer_relative_search_space(self, study: optuna.Study, trial: FrozenTrial) -> dict:
         return self._for(trial).infer_relative_search_space(study, trial)
 
-    def sample_relative(self, study: optuna.Study, trial: FrozenTrial, search_space: dict) -> dict:  # noqa: D102
+    def sample_relative(self, study: optuna.Study, trial: FrozenTrial, search_space: dict) -> dict:
         return self._for(trial).sample_relative(study, trial, search_space)
 
-    def sample_independent(self, study: optuna.Study, trial: FrozenTrial, param_name: str,  # noqa: D102
+    def sample_independent(self, study: optuna.Study, trial: FrozenTrial, param_name: str,
                            param_distribution: optuna.distributions.BaseDistribution) -> Any:
         return self._for(trial).sample_independent(study, trial, param_name, param_distribution)
 
-    def after_trial(self, study: optuna.Study, trial: FrozenTrial, state: TrialState,  # noqa: D102
+    def after_trial(self, study: optuna.Study, trial: FrozenTrial, state: TrialState,
                     values: Sequence[float] | None) -> None:
         self._for(trial).after_trial(study, trial, state, values)
 

@@ -82,7 +82,7 @@ class StaleTrialCallback:
         self.retry = retry
         self.on_stale: Callable[[FrozenTrial], None] | None = None
 
-    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:  # noqa: D102
+    def __call__(self, study: optuna.Study, trial: FrozenTrial) -> None:
         _log.warning("trial %d was RUNNING without heartbeat (its worker died): marked FAIL and re-queued with "
                      "the same parameters (if retries are left)", trial.number)
         self.retry(study, trial)

@@ -65,14 +65,14 @@ class ProfilePredictorModel(mlflow.pyfunc.PythonModel):
     columns) or an array-like (N, D) and returns a float64 array (N, L).
     """
 
-    def load_context(self, context) -> None:  # noqa: D102 - documented by MLflow
+    def load_context(self, context) -> None:
         with open(context.artifacts[_PREDICTOR_ARTIFACT], "rb") as fh:
             self.predictor = cloudpickle.load(fh)
 
     # ``np.ndarray`` is one of the hints MLflow 3 derives no schema from: it silences the "add
     # type hints" warning without turning on MLflow's type-hint input validation (DataFrames
     # are accepted all the same).
-    def predict(self, context, model_input: np.ndarray, params: dict | None = None) -> np.ndarray:  # noqa: D102
+    def predict(self, context, model_input: np.ndarray, params: dict | None = None) -> np.ndarray:
         y = np.asarray(self.predictor.predict(_as_matrix(model_input)), dtype=np.float64)
         return y.reshape(-1, 1) if y.ndim == 1 else y
 

@@ -22,6 +22,8 @@ if TYPE_CHECKING:
     import pandas as pd
     from mlflow import ActiveRun
 
+from copacc.tracking.lifecycle import TAG_KILLED_BY, TAG_PROCESS, fail_pending_models, process_tag
+from copacc.tracking.secrets import mask_credentials
 from copacc.tracking.store import (
     _ERROR_TAG_LENGTH,
     _METRICS_PER_BATCH,
@@ -38,8 +40,6 @@ from copacc.tracking.store import (
     setup,
     tracking_uri,
 )
-from copacc.tracking.lifecycle import TAG_KILLED_BY, TAG_PROCESS, fail_pending_models, process_tag
-from copacc.tracking.secrets import mask_credentials
 
 __all__ = [
     "flatten", "start_run", "create_run", "end_run", "reopen_run", "child_runs", "runs_frame", "set_tags",
@@ -213,8 +213,8 @@ def start_run(experiment: str, run_name: str | None = None, tags: Mapping[str, A
             if status == "KILLED":
                 client.set_tag(run_id, TAG_KILLED_BY, getattr(exc, "signal", None) or (
                     "SIGINT" if isinstance(exc, KeyboardInterrupt) else type(exc).__name__))
-            fail_pending_models(run_id)     # a model logged half-way stays no PENDING
-        except Exception:  # pragma: no cover - never hide the original exception
+            fail_pending_models(run_id)     # a model logged half-way is not left PENDING
+        except Exception:  # noqa: BLE001  # pragma: no cover - never hide the original exception
             _log.exception("could not record the error of run %s", run_id)
         _end(run_id, status)
         raise
@@ -254,7 +254,7 @@ def child_runs(experiment: str, parent_run_id: str) -> list[Any]:
                                  max_results=10000)
 
 
-def runs_frame(experiment: str, parent_run_id: str | None = None) -> "pd.DataFrame":
+def runs_frame(experiment: str, parent_run_id: str | None = None) -> pd.DataFrame:
     """All runs of ``experiment`` (children of ``parent_run_id`` if given) as a table.
 
     Columns as in ``mlflow.search_runs``: ``run_id``, ``status``, ``start_time``, ``metrics.<key>``,

@@ -71,7 +71,7 @@ def check_inputs(X: Any, A: Any = None, n_features: int | None = None,
 class MultiOutputRegressorMixin(RegressorMixin):
     """A regressor of whole curves: scikit-learn tags for multi-output (and single-output) targets."""
 
-    def __sklearn_tags__(self):  # noqa: D105
+    def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.target_tags.multi_output = True
         tags.target_tags.single_output = True
@@ -81,7 +81,7 @@ class MultiOutputRegressorMixin(RegressorMixin):
 class BaseProfilePredictor(MultiOutputRegressorMixin, BaseEstimator):
     """Base class of every ProfilePredictor (see module docstring)."""
 
-    def fit(self, X: Any, y: Any, **kw: Any) -> "BaseProfilePredictor":
+    def fit(self, X: Any, y: Any, **kw: Any) -> BaseProfilePredictor:
         """Fit on contexts ``X`` (N, F) and profiles ``y`` (N, L) (called A in the docs); keywords go to ``_fit``."""
         if y is None:
             raise ValueError(f"{type(self).__name__} requires y to be passed, but the target y is None "
@@ -100,7 +100,7 @@ class BaseProfilePredictor(MultiOutputRegressorMixin, BaseEstimator):
         out = np.asarray(self._predict(X, **kw), dtype=float)   # (M, L)
         return out[:, 0] if getattr(self, "_target_1d", False) else out
 
-    def _fit(self, X: np.ndarray, A: np.ndarray, **kw: Any) -> "BaseProfilePredictor":
+    def _fit(self, X: np.ndarray, A: np.ndarray, **kw: Any) -> BaseProfilePredictor:
         raise NotImplementedError
 
     def _predict(self, X: np.ndarray, **kw: Any) -> np.ndarray:

@@ -140,7 +140,7 @@ class BaseResidualDecoder(MultiOutputRegressorMixin, BaseEstimator):
     in :meth:`fit`) to validate constructor arguments.
     """
 
-    def fit(self, X: Any, y: Any, labels: Any = None) -> "BaseResidualDecoder":
+    def fit(self, X: Any, y: Any, labels: Any = None) -> BaseResidualDecoder:
         """Fit on contexts and residual curves.
 
         Parameters
@@ -227,7 +227,7 @@ class CentroidDecoder(BaseResidualDecoder):
     def _predict(self, X: np.ndarray, labels: np.ndarray) -> np.ndarray:
         return np.zeros((len(X), self.L_))
 
-    def __sklearn_tags__(self):  # noqa: D105
+    def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.regressor_tags.poor_score = True          # a constant (zero) prediction, by design
         return tags

@@ -62,7 +62,7 @@ class _ScaledClassifier(ClassifierMixin, BaseEstimator):
     def _make_classifier(self) -> Any:
         raise NotImplementedError
 
-    def fit(self, X: Any, y: Any) -> "_ScaledClassifier":
+    def fit(self, X: Any, y: Any) -> _ScaledClassifier:
         """Standardise ``X`` (N, F) and fit the classifier on the labels ``y`` (N,). Returns self."""
         X, y = validate_data(self, X, y)
         check_classification_targets(y)
@@ -121,7 +121,7 @@ class ScaledLogisticRegression(_ScaledClassifier):
     def _make_classifier(self) -> LogisticRegression:
         return LogisticRegression(C=self.C, max_iter=self.max_iter, class_weight=self.class_weight)
 
-    def fit(self, X: Any, y: Any) -> "ScaledLogisticRegression":
+    def fit(self, X: Any, y: Any) -> ScaledLogisticRegression:
         """Standardise ``X`` (N, F) and fit the logistic regression on ``y`` (N,). Returns self."""
         super().fit(X, y)
         self.n_iter_ = self.pipeline_[-1].n_iter_
@@ -212,7 +212,7 @@ class _RowSpace(TransformerMixin, BaseEstimator):
     fraction of the cost (the SVD of an N x D matrix instead of many solver passes over it).
     """
 
-    def fit(self, Z: np.ndarray, y: Any = None) -> "_RowSpace":
+    def fit(self, Z: np.ndarray, y: Any = None) -> _RowSpace:
         # SVD of the tall Z.T (D, N): its left singular vectors span the row space of Z (LAPACK on the
         # wide Z itself was ~50x slower with 2 OpenBLAS threads)
         u, s, _ = np.linalg.svd(np.asarray(Z).T, full_matrices=False)   # u (D, min(N, D))
@@ -363,7 +363,7 @@ class WindowRocketClassifier(ClassifierMixin, BaseEstimator):
         return np.asarray(getattr(Z, "to_numpy", lambda: Z)(), dtype=np.float64)   # (N, n_features_out)
 
     # ---------------------------------------------------------------------------------------------
-    def fit(self, W: Any, y: Any) -> "WindowRocketClassifier":
+    def fit(self, W: Any, y: Any) -> WindowRocketClassifier:
         """Fit the transform and the head on windows ``W`` (N, C, T) and labels ``y`` (N,). Returns self."""
         self._check_params()
         W = self._check_windows(W, reset=True)
@@ -400,7 +400,7 @@ class WindowRocketClassifier(ClassifierMixin, BaseEstimator):
         Z = self._transform(W)
         return self.head_.decision_function(Z)
 
-    def __sklearn_tags__(self):  # noqa: D105
+    def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.input_tags.two_d_array = False        # (N, C, T) windows only: sklearn's checks skip it
         tags.input_tags.three_d_array = True

@@ -75,14 +75,14 @@ class MeanProfile(BaseProfilePredictor):
     def __init__(self) -> None:
         pass
 
-    def _fit(self, X: np.ndarray, A: np.ndarray) -> "MeanProfile":
+    def _fit(self, X: np.ndarray, A: np.ndarray) -> MeanProfile:
         self.mean_ = A.mean(axis=0)                              # (L,)
         return self
 
     def _predict(self, X: np.ndarray) -> np.ndarray:
         return np.tile(self.mean_, (len(X), 1))                  # (M, L)
 
-    def __sklearn_tags__(self):  # noqa: D105
+    def __sklearn_tags__(self):
         tags = super().__sklearn_tags__()
         tags.regressor_tags.poor_score = True                    # ignores X by design
         return tags
@@ -118,7 +118,7 @@ class RidgeProfile(BaseProfilePredictor):
     def __init__(self, alpha: float = 1.0) -> None:
         self.alpha = alpha
 
-    def _fit(self, X: np.ndarray, A: np.ndarray) -> "RidgeProfile":
+    def _fit(self, X: np.ndarray, A: np.ndarray) -> RidgeProfile:
         alpha = check_real_param("alpha", self.alpha, 0.0)
         self.scaler_ = StandardScaler().fit(X)
         self.ridge_ = Ridge(alpha=alpha).fit(self.scaler_.transform(X), A)
@@ -160,7 +160,7 @@ class KnnProfile(BaseProfilePredictor):
         self.n_neighbors = n_neighbors
         self.weights = weights
 
-    def _fit(self, X: np.ndarray, A: np.ndarray) -> "KnnProfile":
+    def _fit(self, X: np.ndarray, A: np.ndarray) -> KnnProfile:
         k = check_int_param("n_neighbors", self.n_neighbors, 1)
         weights = check_choice("weights", self.weights, ("distance", "uniform"))
         self.n_neighbors_ = min(k, len(X))

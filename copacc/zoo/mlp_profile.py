@@ -23,13 +23,14 @@ from __future__ import annotations
 import logging
 import math
 from numbers import Integral
+
 import numpy as np
 import torch
 from sklearn.preprocessing import StandardScaler
 from torch import nn
 
-from copacc.zoo.base import BaseProfilePredictor
 from copacc.zoo._params import check_int_param, check_random_state_param, check_real_param
+from copacc.zoo.base import BaseProfilePredictor
 from copacc.zoo.torch_loop import sgd_epoch, torch_fit_session, torch_threads, train_early_stopping
 
 __all__ = ["MlpProfile", "MIN_VAL_EVENTS"]
@@ -170,7 +171,7 @@ class MlpProfile(BaseProfilePredictor):
         return np.sort(perm[n_val:]), np.sort(perm[:n_val])
 
     # ---------------------------------------------------------------------------------------------
-    def _fit(self, X: np.ndarray, A: np.ndarray) -> "MlpProfile":
+    def _fit(self, X: np.ndarray, A: np.ndarray) -> MlpProfile:
         hidden = self._check_params()
         N, L = A.shape
         seed = (int(np.random.SeedSequence().generate_state(1)[0]) if self.random_state is None
@@ -196,7 +197,7 @@ class MlpProfile(BaseProfilePredictor):
         if has_val:
             x_va, a_va = to_t(val_idx)
 
-        mse = lambda pred, target: torch.mean((pred - target) ** 2)          # noqa: E731 - (B, L) -> scalar
+        mse = lambda pred, target: torch.mean((pred - target) ** 2)
         with torch_fit_session(seed, self.n_threads) as gen:
             net = _mlp(X.shape[1], hidden, L).double()
             opt = torch.optim.Adam(net.parameters(), lr=self.lr, weight_decay=self.weight_decay)

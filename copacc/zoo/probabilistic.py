@@ -135,7 +135,7 @@ class GprProfile(BaseProfilePredictor):
                 * RBF(length_scale=np.full(n_features, math.sqrt(n_features)), length_scale_bounds=(1e-2, 1e3))
                 + WhiteKernel(noise_level=0.1, noise_level_bounds=(1e-6, 1e1)))
 
-    def _fit(self, X: np.ndarray, A: np.ndarray) -> "GprProfile":
+    def _fit(self, X: np.ndarray, A: np.ndarray) -> GprProfile:
         P = check_int_param("n_components", self.n_components, 1)
         restarts = check_int_param("n_restarts_optimizer", self.n_restarts_optimizer, 0)
         check_random_state_param(self.random_state)
@@ -251,7 +251,7 @@ class GmrProfile(BaseProfilePredictor):
         self.reg_covar = reg_covar
         self.random_state = random_state
 
-    def _fit(self, X: np.ndarray, A: np.ndarray) -> "GmrProfile":
+    def _fit(self, X: np.ndarray, A: np.ndarray) -> GmrProfile:
         K = check_int_param("n_components", self.n_components, 1)
         P = check_int_param("n_pca", self.n_pca, 1)
         cov_type = check_choice("covariance_type", self.covariance_type, _COVARIANCE_TYPES)

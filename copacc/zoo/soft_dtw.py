@@ -50,7 +50,7 @@ class _SoftDTW(torch.autograd.Function):
         B, n, m = D.shape
         Dp = torch.zeros((B, n + 2, m + 2), dtype=torch.float64)       # (B, n+2, m+2) padded costs
         Dp[:, 1:n + 1, 1:m + 1] = D.detach().to(torch.float64)
-        I = torch.arange(n + 2)[None, :]                                # (1, n+2) row i
+        I = torch.arange(n + 2)[None, :]                                # noqa: E741 - (1, n+2) row i
         J = torch.arange(n + m + 3)[:, None] - I                        # (n+m+3, n+2) column j = d - i
         inside = (J >= 0) & (J <= m + 1)
         Dd = Dp[:, I, J.clamp(0, m + 1)] * inside                       # (B, n+m+3, n+2) skewed costs
@@ -88,7 +88,7 @@ class _SoftDTW(torch.autograd.Function):
             b = torch.exp((Rd[:, d + 1, s0] - r - Dd[:, d + 1, s0]) / gamma)  # via (i, j+1)
             c = torch.exp((Rd[:, d + 2, s1] - r - Dd[:, d + 2, s1]) / gamma)  # via (i+1, j+1)
             Ed[:, d, s0] = Ed[:, d + 1, s1] * a + Ed[:, d + 1, s0] * b + Ed[:, d + 2, s1] * c
-        I = torch.arange(1, n + 1)[:, None]                             # (n, 1)
+        I = torch.arange(1, n + 1)[:, None]                             # noqa: E741 - (n, 1)
         Jg = torch.arange(1, m + 1)[None, :]                            # (1, m)
         grad_D = Ed[:, I + Jg, I] * grad_out.to(torch.float64)[:, None, None]  # (B, n, m)
         return grad_D.to(ctx.dtype), None

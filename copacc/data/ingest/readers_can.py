@@ -407,7 +407,7 @@ def _decode_frames(source: str, t_abs: np.ndarray, bus: np.ndarray, ids: np.ndar
                 p = _pad(p, length)
             try:
                 d = msg.decode(p, decode_choices=False, scaling=True)
-            except Exception as err:  # a corrupt frame must not stop the read; it is counted
+            except Exception as err:  # noqa: BLE001 - a corrupt frame must not stop the read; it is counted
                 n_err += 1
                 if n_err == 1:
                     _log.warning("%s: frame %d (%s, t=%.6f s) cannot be decoded: %s", source, i, msg.name,

@@ -119,7 +119,7 @@ def _simulate_unit(cfg: TwinConfig, seed: int, drivers: list[tuple[int, DriverCo
 
     jobs = []
     first = 0
-    for j, d_idx, t_idx, name, trip, n_sim, _ in owners:
+    for _j, d_idx, t_idx, name, trip, n_sim, _ in owners:
         chosen = []
         discarded = 0
         for i in range(first, first + n_sim):

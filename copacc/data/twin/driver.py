@@ -45,7 +45,7 @@ class DriverParams:
         self.__dict__.update(fields)
 
     @classmethod
-    def stack(cls, drivers: list[DriverConfig], index: np.ndarray) -> "DriverParams":
+    def stack(cls, drivers: list[DriverConfig], index: np.ndarray) -> DriverParams:
         """Parameters of ``drivers[index[i]]`` for each episode ``i``."""
         out: dict[str, object] = {}
         for f in dataclasses.fields(DriverConfig):

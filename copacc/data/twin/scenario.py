@@ -93,7 +93,7 @@ class Encounters:
     def n(self) -> int:
         return len(self.trip_code)
 
-    def subset(self, idx: np.ndarray | slice) -> "Encounters":
+    def subset(self, idx: np.ndarray | slice) -> Encounters:
         """The encounters at ``idx``."""
         return Encounters(**{f.name: getattr(self, f.name)[idx] for f in fields(self)})
 
@@ -140,7 +140,7 @@ def sample_encounters(trip_code: np.ndarray, cfg: TwinConfig, d: DriverConfig,
     limit_kmh = np.asarray(tr.speed_limits_kmh, float)[section]
     limit = limit_kmh * KMH
     v_des = limit + d.desired_speed_offset_kmh * KMH
-    v_set = np.round((v_des / KMH + cfg.acc.set_speed_offset_kmh)) * KMH   # integer km/h on the HMI
+    v_set = np.round(v_des / KMH + cfg.acc.set_speed_offset_kmh) * KMH   # integer km/h on the HMI
     is_truck = rng.random(n) < tr.truck_fraction
     cap = v_des - tr.min_speed_deficit_kmh * KMH
     lo = np.where(is_truck, tr.truck_speed_kmh[0] * KMH, tr.car_speed_frac[0] * limit)

@@ -42,8 +42,15 @@ import numpy as np
 
 from copacc.data.twin.acc import Acc, AccReferencePolicy
 from copacc.data.twin.config import DriverConfig, TwinConfig
-from copacc.data.twin.driver import (DriverParams, choose_intent, desired_accel, idm_accel, profile_parameters,
-                                     profile_sustain, urgency)
+from copacc.data.twin.driver import (
+    DriverParams,
+    choose_intent,
+    desired_accel,
+    idm_accel,
+    profile_parameters,
+    profile_sustain,
+    urgency,
+)
 from copacc.data.twin.scenario import SIGNAL_AFTER, SIGNAL_BEFORE, TRIP_CODES, Encounters
 from copacc.data.twin.state import STATE_CHANNELS, VEHICLE_WIDTH_M, derive_state
 from copacc.data.twin.vehicle import Powertrain, drag_accel, traction_limit
