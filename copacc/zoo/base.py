@@ -11,7 +11,7 @@ validation, shapes, ``n_features_in_``, ``L_``); subclasses write ``_fit(X, A, *
 
 Components whose classifier reads the raw pre-manoeuvre signals take the EventSet's context
 windows ``windows`` (N, C, T) as a keyword; :func:`input_kind` tells which input a component needs
-(class attribute ``_copacc_input``: ``"features"`` by default, or ``"windows"``).
+(its class tag ``input``, :mod:`copacc.zoo.tags`: ``"windows"`` or another kind).
 
 Examples
 --------
@@ -27,7 +27,7 @@ Examples
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, RegressorMixin
@@ -38,7 +38,8 @@ __all__ = ["BaseProfilePredictor", "MultiOutputRegressorMixin", "check_inputs", 
 
 def input_kind(estimator: Any) -> str:
     """``"windows"`` if the component reads the context windows (N, C, T), else ``"features"``."""
-    return getattr(estimator, "_copacc_input", "features")
+    from copacc.zoo.tags import class_tags
+    return "windows" if class_tags(estimator)["input"] == "windows" else "features"
 
 
 def check_inputs(X: Any, A: Any = None, n_features: int | None = None,
@@ -80,6 +81,8 @@ class MultiOutputRegressorMixin(RegressorMixin):
 
 class BaseProfilePredictor(MultiOutputRegressorMixin, BaseEstimator):
     """Base class of every ProfilePredictor (see module docstring)."""
+
+    _tags: ClassVar[dict[str, Any]] = {"input": "features", "family": "end_to_end"}
 
     def fit(self, X: Any, y: Any, **kw: Any) -> BaseProfilePredictor:
         """Fit on contexts ``X`` (N, F) and profiles ``y`` (N, L) (called A in the docs); keywords go to ``_fit``."""

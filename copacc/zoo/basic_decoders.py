@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import logging
 from numbers import Integral
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -139,6 +139,8 @@ class BaseResidualDecoder(MultiOutputRegressorMixin, BaseEstimator):
     ``classes_`` (sorted labels seen, int). Subclasses may override ``_check_params`` (called first
     in :meth:`fit`) to validate constructor arguments.
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"input": "features+labels"}
 
     def fit(self, X: Any, y: Any, labels: Any = None) -> BaseResidualDecoder:
         """Fit on contexts and residual curves.
@@ -410,6 +412,12 @@ class MlpDecoder(BaseResidualDecoder):
     >>> MlpDecoder(max_iter=300, random_state=0).fit(X, R, lab).predict(X[:2], lab[:2]).shape
     (2, 5)
     """
+
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"max_iter": 50, "random_state": 0}
 
     def __init__(self, hidden_layer_sizes: tuple[int, ...] = (64,), alpha: float = 1e-3, max_iter: int = 500,
                  early_stopping: bool = True, random_state: int | None = None) -> None:

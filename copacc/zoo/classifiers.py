@@ -13,7 +13,7 @@ configured directly (``conf/model/classifier/``). This module holds the ones tha
     (the build's ``window_channels`` — speed, accel_long, accel_lat, yaw_rate, steering_angle,
     throttle, target_distance, target_rel_speed — sampled at 50 Hz over [t0 - 5 s, t0], T = 251)
     instead of the 11 engineered features: sktime's MiniRocket (or Rocket / MultiRocket) transform
-    followed by a standardised linear classifier. It declares ``_copacc_input = "windows"``
+    followed by a standardised linear classifier. It declares the tag ``input = "windows"``
     (:func:`copacc.zoo.base.input_kind`).
 
 Examples
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import logging
 from numbers import Integral, Real
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin, TransformerMixin
@@ -305,7 +305,13 @@ class WindowRocketClassifier(ClassifierMixin, BaseEstimator):
     (3, 2)
     """
 
-    _copacc_input = "windows"
+    _tags: ClassVar[dict[str, Any]] = {"input": "windows", "requires": "sktime", "cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"random_state": 0}
+
 
     def __init__(self, n_kernels: int = 10_000, variant: str = "minirocket", head: str = "logistic",
                  alpha: float = 1.0, class_weight: Any = "balanced", random_state: int | None = None,

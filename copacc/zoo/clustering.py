@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import numbers
 import warnings
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClusterMixin
@@ -73,6 +74,8 @@ class ProfileClusterer(ClusterMixin, BaseEstimator):
     ``fit`` the method's raw label ``r`` is ordered label ``_remap[r]`` (-1 for a raw cluster without
     members) and ordered label ``k`` is raw ``_unmap[k]``.
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"input": "profiles"}
 
     n_clusters: int
 
@@ -166,6 +169,12 @@ class AgglomerativeClusterer(ProfileClusterer):
     [1, 1, 0, 0, 0]
     """
 
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {}
+
     def __init__(self, n_clusters: int = 3, linkage: str = "ward") -> None:
         self.n_clusters = n_clusters
         self.linkage = linkage
@@ -206,6 +215,12 @@ class KMeansClusterer(ProfileClusterer):
     >>> KMeansClusterer(n_clusters=2, random_state=0).fit(A).labels_.tolist()
     [1, 1, 1, 1, 0, 0, 0, 0]
     """
+
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"n_init": 2, "random_state": 0}
 
     def __init__(self, n_clusters: int = 3, n_init: int = 10, random_state: int | None = None) -> None:
         self.n_clusters = n_clusters
@@ -268,6 +283,12 @@ class GaussianMixtureClusterer(ProfileClusterer):
     >>> np.bincount(g.labels_).tolist(), g.predict(A[:1]).tolist(), bool(g.bic(A) == g.bic_)
     ([20, 20], [1], True)
     """
+
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"n_init": 1, "random_state": 0}
 
     def __init__(self, n_clusters: int = 3, n_pca: int = 5, covariance_type: str = "full", n_init: int = 3,
                  reg_covar: float = 1e-6, random_state: int | None = None) -> None:

@@ -42,6 +42,7 @@ from __future__ import annotations
 import logging
 import math
 from numbers import Integral
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -227,6 +228,13 @@ class Cnn1dDecoder(BaseResidualDecoder):
     >>> len(dec.val_index_), len(dec.history_) == dec.n_epochs_
     (9, True)
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"iterative": True, "requires": "torch", "cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"max_epochs": 2, "n_augment": 1, "random_state": 0}
 
     def __init__(self, embedding_dim: int = 8, hidden: int = 128, channels: tuple[int, ...] = (32, 16),
                  kernel_size: int = 5, lr: float = 2e-3, weight_decay: float = 1e-4, max_epochs: int = 400,

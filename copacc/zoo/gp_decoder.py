@@ -26,6 +26,8 @@ True
 
 from __future__ import annotations
 
+from typing import Any, ClassVar
+
 import numpy as np
 
 from copacc.zoo._params import check_int_param, check_random_state_param
@@ -62,6 +64,13 @@ class GprDecoder(BaseResidualDecoder):
     >>> np.round(dec.predict([[0.0]], [2]), 2)
     array([[2., 2., 2., 2., 2.]])
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"n_components": 2, "random_state": 0}
 
     def __init__(self, n_components: int = 8, n_restarts_optimizer: int = 0,
                  random_state: int | None = None) -> None:

@@ -35,6 +35,7 @@ Examples
 from __future__ import annotations
 
 import numbers
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
@@ -102,6 +103,8 @@ class KSelector(BaseEstimator):
     Subclasses write ``_fit(A) -> (scores, K)`` on a validated float array ``A`` (N, L).
     """
 
+    _tags: ClassVar[dict[str, Any]] = {"input": "profiles"}
+
     def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:   # pragma: no cover - abstract
         raise NotImplementedError
 
@@ -141,6 +144,12 @@ class SilhouetteStability(KSelector):
     (2, [2, 3, 4, 5])
     """
 
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"k_max": 4}
+
     def __init__(self, k_min: int = 2, k_max: int = 8, threshold: float = 0.05, absolute: bool = False,
                  clusterer: object | None = None) -> None:
         self.k_min = k_min
@@ -171,6 +180,12 @@ class BestSilhouette(KSelector):
     >>> BestSilhouette(k_max=5).select(A)
     3
     """
+
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"k_max": 4}
 
     def __init__(self, k_min: int = 2, k_max: int = 8, clusterer: object | None = None) -> None:
         self.k_min = k_min
@@ -209,6 +224,12 @@ class BicSelection(KSelector):
     >>> BicSelection(k_max=4, random_state=0).select(A)
     3
     """
+
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"k_max": 4}
 
     needs_bic = True   # the pipeline (``selector_for``) hands it only clusterers with a ``bic``
     score_name = "bic"  # what ``scores_`` holds (logged as hybrid/train/bic_k<K>)
@@ -280,6 +301,12 @@ class GapStatistic(KSelector):
     3
     """
 
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"k_max": 4, "n_references": 3, "min_cluster_size": 1, "random_state": 0}
+
     def __init__(self, k_min: int = 2, k_max: int = 8, n_references: int = 20, min_cluster_size: int = 5,
                  clusterer: object | None = None, random_state: int | None = None) -> None:
         self.k_min = k_min
@@ -336,6 +363,12 @@ class FixedK(KSelector):
     >>> FixedK(3).select(np.zeros((10, 4)))
     3
     """
+
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"k": 2}
 
     def __init__(self, k: int = 3) -> None:
         self.k = k

@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import math
 from numbers import Integral
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -135,6 +136,13 @@ class MlpProfile(BaseProfilePredictor):
     >>> seen
     [1, 2, 3]
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"iterative": True, "requires": "torch", "cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"max_epochs": 100, "random_state": 0}
 
     def __init__(self, hidden: tuple[int, ...] = (64, 64), lr: float = 1e-3, weight_decay: float = 1e-4,
                  max_epochs: int = 500, batch_size: int = 32, val_fraction: float = 0.2, patience: int = 40,

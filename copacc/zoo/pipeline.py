@@ -16,7 +16,7 @@ the paper's), or the classifier-probability-weighted mixture ``Σ_k p_k(x) (a*_k
 (``prediction="soft"``: the expected profile under the classifier's belief, which hedges between
 clusters where the context is ambiguous instead of committing to one centroid).
 
-A classifier that reads the raw pre-manoeuvre signals (``_copacc_input = "windows"``, e.g. the
+A classifier that reads the raw pre-manoeuvre signals (tag ``input = "windows"``, e.g. the
 ROCKET-family classifier) gets the EventSet's context windows, passed as ``windows=`` (N, C, T) to
 ``fit`` and every predict method; the decoder always reads the 11 context features. ``predict_centroid``
 is the centroid-only baseline, ``predict_cluster_proba`` the classifier's cluster probabilities, and
@@ -40,7 +40,7 @@ Examples
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import clone
@@ -99,6 +99,19 @@ class HybridProfilePredictor(BaseProfilePredictor):
         ``hard``: centroid + residual of the classifier's label (the paper); ``soft``: the mixture of
         every cluster's centroid + residual weighted by the classifier's probabilities.
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"family": "hybrid"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """A tiny hybrid for checks: Ward, K = 2, a decision tree, centroids only."""
+        from sklearn.tree import DecisionTreeClassifier
+
+        from copacc.zoo.basic_decoders import CentroidDecoder
+        from copacc.zoo.clustering import AgglomerativeClusterer
+        from copacc.zoo.k_selection import FixedK
+        return {"clusterer": AgglomerativeClusterer(), "k_selection": FixedK(2),
+                "classifier": DecisionTreeClassifier(random_state=0), "decoder": CentroidDecoder()}
 
     def __init__(self, clusterer: object, k_selection: object, classifier: object, decoder: object,
                  train_labels: str = "true", prediction: str = "hard") -> None:

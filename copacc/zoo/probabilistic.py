@@ -29,7 +29,7 @@ from __future__ import annotations
 import logging
 import math
 import warnings
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from scipy.linalg import solve_triangular
@@ -122,6 +122,13 @@ class GprProfile(BaseProfilePredictor):
     >>> float(np.abs(gpr.predict(X) - A).max()) < 0.05
     True
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"n_components": 3, "random_state": 0}
 
     def __init__(self, n_components: int = 8, n_restarts_optimizer: int = 0,
                  random_state: int | None = None) -> None:
@@ -242,6 +249,12 @@ class GmrProfile(BaseProfilePredictor):
     >>> np.round(gmr.predict([[-2.0], [2.0]])[:, 10], 1)          # mid-profile, truth -2.0 and 0.0
     array([-2.,  0.])
     """
+
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"n_components": 2, "random_state": 0}
 
     def __init__(self, n_components: int = 3, n_pca: int = 5, covariance_type: str = "full",
                  reg_covar: float = 1e-6, random_state: int | None = None) -> None:

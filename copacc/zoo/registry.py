@@ -3,31 +3,28 @@
 One :class:`Component` per config file: ``conf/model/<slot>/<name>.yaml`` for the stages of the
 hybrid (slots ``clusterer``, ``k_selection``, ``classifier``, ``decoder``) and ``conf/model/<name>.yaml``
 for whole ProfilePredictors (slot ``predictor``: the hybrid and the end-to-end baselines). The
-registry drives the tests (scikit-learn's estimator checks and a fit/predict smoke test of every
-component; a test checks that registry and config files agree) and the speed benchmark.
+registry is **built, not written**: :func:`build_registry` walks the shipped config files (a zoo
+member *is* a config), imports each ``_target_`` and takes its tags and test parameters from the
+class (``_tags``, ``get_test_params()``; :mod:`copacc.zoo.tags`). ``paper`` is true for the choice
+of ``conf/model/hybrid.yaml``'s defaults list in each slot (and for the hybrid itself). A component's
+check parameters are the class's test parameters; where several configs share one class, plus each
+config's string-valued arguments (its variant: ``linkage``, ``metric``, ``loss``), so that
+``average`` and ``ward`` are checked as what they are. The registry drives the tests (scikit-learn's estimator checks, a fit/predict smoke test of
+every component, a test that each class's tags agree with its behaviour) and the speed benchmark.
 
 Tags
 ----
 ``paper``
     The component is the paper's choice for its slot.
-``input``
-    What it reads: ``profiles`` (clusterers, K selectors), ``features`` (the 11 context features),
-    ``windows`` (the raw pre-manoeuvre signals, N × C × T), ``features+labels`` (decoders).
-``family``
-    Predictors: ``hybrid`` or ``end_to_end``.
-``iterative``
-    Trains by epochs and reports them to :mod:`copacc.zoo.monitor` (Optuna can prune it).
-``requires``
-    Third-party package beyond scikit-learn (``torch``, ``tslearn``, ``sktime``, ``xgboost``), or ``""``.
-``cost``
-    ``fast`` or ``slow`` (seconds per fit on tiny data: its estimator checks run under ``make test-all``).
+``input``, ``iterative``, ``requires``, ``cost``, ``family``
+    From the class: see :mod:`copacc.zoo.tags`.
 
 Examples
 --------
 >>> [c.name for c in components("k_selection")]
-['silhouette_stability', 'best_silhouette', 'bic', 'gap', 'fixed']
->>> get("predictor", "hybrid").tags["paper"]
-True
+['best_silhouette', 'bic', 'fixed', 'gap', 'silhouette_stability']
+>>> get("predictor", "hybrid").tags["paper"], get("clusterer", "average").build().linkage
+(True, 'average')
 >>> sorted({c.slot for c in REGISTRY})
 ['classifier', 'clusterer', 'decoder', 'k_selection', 'predictor']
 """
@@ -37,21 +34,12 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import import_module
+from pathlib import Path
 from typing import Any
 
-__all__ = ["Component", "REGISTRY", "SLOTS", "components", "get", "config_path"]
+__all__ = ["Component", "REGISTRY", "SLOTS", "build_registry", "components", "get", "config_path"]
 
 SLOTS = ("clusterer", "k_selection", "classifier", "decoder", "predictor")
-
-
-def _tiny_hybrid() -> dict[str, Any]:
-    from sklearn.tree import DecisionTreeClassifier
-
-    from copacc.zoo.basic_decoders import CentroidDecoder
-    from copacc.zoo.clustering import AgglomerativeClusterer
-    from copacc.zoo.k_selection import FixedK
-    return {"clusterer": AgglomerativeClusterer(), "k_selection": FixedK(2),
-            "classifier": DecisionTreeClassifier(random_state=0), "decoder": CentroidDecoder()}
 
 
 @dataclass(frozen=True)
@@ -84,73 +72,46 @@ class Component:
         return f"{self.slot}/{self.name}"
 
 
-def _c(name: str, slot: str, target: str, check: Any = None, *, paper: bool = False, input: str = "",
-       iterative: bool = False, requires: str = "", cost: str = "fast", family: str = "") -> Component:
-    default_input = {"clusterer": "profiles", "k_selection": "profiles", "classifier": "features",
-                     "decoder": "features+labels", "predictor": "features"}[slot]
-    tags = {"paper": paper, "input": input or default_input, "iterative": iterative, "requires": requires,
-            "cost": cost}
-    if slot == "predictor":
-        tags["family"] = family or "end_to_end"
-    return Component(name, slot, target, tags, check or {})
+def _variant_args(cfg: Mapping[str, Any], cls: type) -> dict[str, Any]:
+    """The config's string-valued constructor arguments (not interpolations): what makes it a variant."""
+    import inspect
+    accepted = set(inspect.signature(cls.__init__).parameters)
+    return {k: v for k, v in cfg.items() if k in accepted and isinstance(v, str) and "${" not in v}
 
 
-_Z = "copacc.zoo."
-_SK = "sklearn."
-REGISTRY: tuple[Component, ...] = (
-    # --- clusterers (conf/model/clusterer/)
-    _c("ward", "clusterer", _Z + "clustering.AgglomerativeClusterer", paper=True),
-    _c("average", "clusterer", _Z + "clustering.AgglomerativeClusterer", {"linkage": "average"}),
-    _c("complete", "clusterer", _Z + "clustering.AgglomerativeClusterer", {"linkage": "complete"}),
-    _c("kmeans", "clusterer", _Z + "clustering.KMeansClusterer", {"n_init": 2, "random_state": 0}),
-    _c("gmm", "clusterer", _Z + "clustering.GaussianMixtureClusterer", {"n_init": 1, "random_state": 0}),
-    _c("dtw_kmeans", "clusterer", _Z + "ts_clustering.TslearnKMeansClusterer",
-       {"metric": "dtw", "max_iter": 3, "random_state": 0}, requires="tslearn", cost="slow"),
-    _c("soft_dtw_kmeans", "clusterer", _Z + "ts_clustering.TslearnKMeansClusterer",
-       {"metric": "softdtw", "max_iter": 3, "random_state": 0}, requires="tslearn", cost="slow"),
-    _c("kshape", "clusterer", _Z + "ts_clustering.KShapeClusterer", {"n_clusters": 2, "max_iter": 5, "random_state": 0},
-       requires="tslearn", cost="slow"),
-    _c("sktime_kmedoids", "clusterer", _Z + "ts_clustering.SktimeClusterer", {"random_state": 0}, requires="sktime",
-       cost="slow"),
-    # --- K selection (conf/model/k_selection/)
-    _c("silhouette_stability", "k_selection", _Z + "k_selection.SilhouetteStability", {"k_max": 4}, paper=True),
-    _c("best_silhouette", "k_selection", _Z + "k_selection.BestSilhouette", {"k_max": 4}),
-    _c("bic", "k_selection", _Z + "k_selection.BicSelection", {"k_max": 4}),
-    _c("gap", "k_selection", _Z + "k_selection.GapStatistic", {"k_max": 4, "n_references": 3, "min_cluster_size": 1,
-                                                               "random_state": 0}),
-    _c("fixed", "k_selection", _Z + "k_selection.FixedK", {"k": 2}),
-    # --- classifiers (conf/model/classifier/)
-    _c("random_forest", "classifier", _SK + "ensemble.RandomForestClassifier",
-       {"n_estimators": 20, "random_state": 0}, paper=True),
-    _c("xgboost", "classifier", "xgboost.XGBClassifier", {"n_estimators": 20, "n_jobs": 1, "random_state": 0},
-       requires="xgboost"),
-    _c("hist_gradient_boosting", "classifier", _SK + "ensemble.HistGradientBoostingClassifier",
-       {"max_iter": 20, "random_state": 0}),
-    _c("logistic_regression", "classifier", _Z + "classifiers.ScaledLogisticRegression"),
-    _c("knn", "classifier", _Z + "classifiers.ScaledKNeighborsClassifier"),
-    _c("minirocket", "classifier", _Z + "classifiers.WindowRocketClassifier", {"random_state": 0},
-       input="windows", requires="sktime", cost="slow"),
-    # --- residual decoders (conf/model/decoder/)
-    _c("none", "decoder", _Z + "basic_decoders.CentroidDecoder"),
-    _c("ridge", "decoder", _Z + "basic_decoders.RidgeDecoder"),
-    _c("knn", "decoder", _Z + "basic_decoders.KnnDecoder"),
-    _c("mlp", "decoder", _Z + "basic_decoders.MlpDecoder", {"max_iter": 50, "random_state": 0}),
-    _c("gpr", "decoder", _Z + "gp_decoder.GprDecoder", {"n_components": 2, "random_state": 0}, cost="slow"),
-    _c("cnn1d", "decoder", _Z + "decoders.Cnn1dDecoder", {"max_epochs": 2, "n_augment": 1, "random_state": 0},
-       paper=True, iterative=True, requires="torch", cost="slow"),
-    _c("cnn1d_soft_dtw", "decoder", _Z + "decoders.Cnn1dDecoder",
-       {"max_epochs": 2, "n_augment": 1, "loss": "soft_dtw", "random_state": 0}, iterative=True,
-       requires="torch", cost="slow"),
-    # --- ProfilePredictors (conf/model/<name>.yaml)
-    _c("hybrid", "predictor", _Z + "pipeline.HybridProfilePredictor", _tiny_hybrid, paper=True, family="hybrid"),
-    _c("mean", "predictor", _Z + "end_to_end.MeanProfile"),
-    _c("ridge", "predictor", _Z + "end_to_end.RidgeProfile"),
-    _c("knn", "predictor", _Z + "end_to_end.KnnProfile"),
-    _c("gpr", "predictor", _Z + "probabilistic.GprProfile", {"n_components": 3, "random_state": 0}, cost="slow"),
-    _c("gmr", "predictor", _Z + "probabilistic.GmrProfile", {"n_components": 2, "random_state": 0}),
-    _c("mlp", "predictor", _Z + "mlp_profile.MlpProfile", {"max_epochs": 100, "random_state": 0},
-       iterative=True, requires="torch", cost="slow"),
-)
+def build_registry(conf_dir: Path | None = None) -> tuple[Component, ...]:
+    """One :class:`Component` per ``conf/model`` file, tags and test parameters from its class."""
+    import yaml
+
+    from copacc.paths import CONF_DIR
+    from copacc.zoo.tags import class_tags, test_params
+    model_dir = Path(conf_dir or CONF_DIR) / "model"
+    hybrid = yaml.safe_load((model_dir / "hybrid.yaml").read_text())
+    paper = {slot: name for d in hybrid.get("defaults", []) if isinstance(d, dict) for slot, name in d.items()}
+    paper["predictor"] = "hybrid"
+    files = [("predictor", p) for p in sorted(model_dir.glob("*.yaml"))]
+    files += [(p.parent.name, p) for p in sorted(model_dir.glob("*/*.yaml"))]
+    out = []
+    for slot, path in files:
+        cfg = yaml.safe_load(path.read_text()) or {}
+        target = cfg["_target_"]
+        module, _, name = target.rpartition(".")
+        cls = getattr(import_module(module), name)
+        tags = {"paper": paper.get(slot) == path.stem, **class_tags(cls)}
+        if slot != "predictor":
+            tags.pop("family")
+        out.append(Component(path.stem, slot, target, tags, {"__cfg__": cfg, **test_params(cls)}))
+    shared = {t for t in (c.target for c in out) if sum(c.target == t for c in out) > 1}
+    done = []
+    for c in out:               # configs sharing a class are told apart by their string arguments
+        params = dict(c.check_params)
+        cfg = params.pop("__cfg__")
+        variant = _variant_args(cfg, c.cls) if c.target in shared else {}
+        done.append(Component(c.name, c.slot, c.target, c.tags, {**variant, **params}))
+    return tuple(sorted(done, key=lambda c: (SLOTS.index(c.slot), c.name)))
+
+
+REGISTRY: tuple[Component, ...] = build_registry()
 
 
 def components(slot: str | None = None, **tags: Any) -> list[Component]:

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import numbers
 import warnings
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from sklearn.base import clone
@@ -134,6 +134,13 @@ class TslearnKMeansClusterer(ProfileClusterer):
     >>> c.labels_.tolist(), c.predict(A[::-1]).tolist(), c.cluster_centers_.shape
     ([0, 0, 1, 1], [1, 1, 0, 0], (2, 30))
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"requires": "tslearn", "cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"max_iter": 3, "random_state": 0}
 
     def __init__(self, n_clusters: int = 3, metric: str = "dtw", max_iter: int = 10, n_init: int = 1,
                  gamma: float = 0.01, sakoe_chiba_radius: int | None = 10, random_state: int | None = None) -> None:
@@ -242,6 +249,13 @@ class KShapeClusterer(ProfileClusterer):
     [1, 1, 0, 0]
     """
 
+    _tags: ClassVar[dict[str, Any]] = {"requires": "tslearn", "cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"n_clusters": 2, "max_iter": 5, "random_state": 0}
+
     def __init__(self, n_clusters: int = 3, max_iter: int = 50, n_init: int = 1,
                  random_state: int | None = None) -> None:
         self.n_clusters = n_clusters
@@ -322,6 +336,13 @@ class SktimeClusterer(ProfileClusterer):
     >>> SktimeClusterer(n_clusters=2, random_state=0).fit(A).labels_.tolist()
     [1, 1, 1, 1, 0, 0, 0, 0]
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"requires": "sktime", "cost": "slow"}
+
+    @classmethod
+    def get_test_params(cls) -> dict[str, Any]:
+        """Small arguments for the estimator checks and smoke tests."""
+        return {"random_state": 0}
 
     def __init__(self, clusterer: Any = None, n_clusters: int = 3, random_state: int | None = None) -> None:
         self.clusterer = clusterer

@@ -34,6 +34,18 @@ def test_registry_matches_the_config_files() -> None:
     assert len({c.id for c in REGISTRY}) == len(REGISTRY)
 
 
+def test_registry_is_built_from_the_classes_tags() -> None:
+    from copacc.zoo.tags import class_tags
+    for c in REGISTRY:
+        tags = class_tags(c.cls)
+        assert {k: c.tags[k] for k in ("input", "iterative", "requires", "cost")} == \
+            {k: tags[k] for k in ("input", "iterative", "requires", "cost")}, c.id
+    assert get("clusterer", "average").build().linkage == "average"       # variants keep their arguments
+    assert get("decoder", "cnn1d_soft_dtw").build().loss == "soft_dtw"
+    assert {c.name for c in components(paper=True)} == {"ward", "silhouette_stability", "random_forest", "cnn1d",
+                                                        "hybrid"}
+
+
 def test_registry_queries() -> None:
     assert {c.name for c in components("clusterer", paper=True)} == {"ward"}
     assert {c.name for c in components("classifier", input="windows")} == {"minirocket"}
@@ -109,10 +121,20 @@ def test_slow_component_fits_and_predicts_on_events(c: Component, small_es) -> N
 
 
 def _smoke(c: Component, es) -> None:
+    """Fit and predict inside a pipeline; the class's tags must agree with what the fit did."""
+    from copacc.zoo import monitor
     from copacc.zoo.base import needs_windows
     model = c.build() if c.slot == "predictor" else _pipeline_with(c)
-    kw = {"windows": es.windows} if needs_windows(model) else {}
-    model.fit(es.contexts, es.profiles, **kw)
+    reads_windows = needs_windows(model)
+    assert reads_windows == (c.tags["input"] == "windows"), c.id
+    kw = {"windows": es.windows} if reads_windows else {}
+    if reads_windows:                       # a windows component cannot be fitted on the features alone
+        with pytest.raises((TypeError, ValueError)):
+            model.fit(es.contexts, es.profiles)
+    epochs: list[int] = []
+    with monitor.monitoring(lambda step, value: epochs.append(step)):
+        model.fit(es.contexts, es.profiles, **kw)
+    assert bool(epochs) == c.tags["iterative"], f"{c.id}: tag iterative={c.tags['iterative']}, epochs reported {len(epochs)}"
     out = model.predict(es.contexts[:7], **({"windows": es.windows[:7]} if kw else {}))
     assert out.shape == (7, es.profiles.shape[1]) and np.isfinite(out).all()
     # predictions stay in a physically plausible range of the training profiles

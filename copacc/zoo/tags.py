@@ -1,0 +1,82 @@
+"""Component tags and test parameters, declared on the classes (the sktime pattern).
+
+Every zoo class carries ``_tags`` (merged along its bases, the nearest class winning) and a
+``get_test_params()`` classmethod (small constructor arguments for the estimator checks and the smoke
+tests). :func:`class_tags` and :func:`test_params` read them; scikit-learn and xgboost classes,
+which carry no copacc tags, are described in :data:`THIRD_PARTY`. The registry
+(:mod:`copacc.zoo.registry`) is built from the config files and these.
+
+Tags
+----
+``input``
+    What it reads: ``profiles`` (clusterers, K selectors), ``features`` (the 11 context features),
+    ``windows`` (the raw pre-manoeuvre signals, N × C × T), ``features+labels`` (decoders).
+``iterative``
+    Trains by epochs and reports them to :mod:`copacc.zoo.monitor` (Optuna can prune it).
+``requires``
+    Third-party package beyond scikit-learn (``torch``, ``tslearn``, ``sktime``, ``xgboost``), or ``""``.
+``cost``
+    ``fast`` or ``slow`` (seconds per fit on tiny data: its estimator checks run under ``make test-slow``).
+``family``
+    ProfilePredictors: ``hybrid`` or ``end_to_end`` (``""`` for stages).
+
+Examples
+--------
+>>> from copacc.zoo.decoders import Cnn1dDecoder
+>>> class_tags(Cnn1dDecoder)["iterative"], class_tags(Cnn1dDecoder)["input"]
+(True, 'features+labels')
+>>> from sklearn.ensemble import RandomForestClassifier
+>>> test_params(RandomForestClassifier)
+{'n_estimators': 20, 'random_state': 0}
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+__all__ = ["TAG_DEFAULTS", "THIRD_PARTY", "class_tags", "test_params", "dotted"]
+
+#: the tags of a class that declares none
+TAG_DEFAULTS: Mapping[str, Any] = {"input": "features", "iterative": False, "requires": "", "cost": "fast",
+                                   "family": ""}
+
+#: classes from other packages used as zoo members: (tags, test parameters)
+THIRD_PARTY: Mapping[str, tuple[Mapping[str, Any], Mapping[str, Any]]] = {
+    "sklearn.ensemble.RandomForestClassifier": ({}, {"n_estimators": 20, "random_state": 0}),
+    "sklearn.ensemble.HistGradientBoostingClassifier": ({}, {"max_iter": 20, "random_state": 0}),
+    "xgboost.XGBClassifier": ({"requires": "xgboost"}, {"n_estimators": 20, "n_jobs": 1, "random_state": 0}),
+}
+
+
+def dotted(cls: type) -> str:
+    """The public dotted name of a class (``sklearn.ensemble.RandomForestClassifier``, not its private module)."""
+    module = cls.__module__
+    if module.startswith("sklearn."):
+        module = ".".join(module.split(".")[:2])
+    if module.startswith("xgboost."):
+        module = "xgboost"
+    return f"{module}.{cls.__qualname__}"
+
+
+def class_tags(cls: type | Any) -> dict[str, Any]:
+    """The tags of a class (or of an instance's class): defaults, then ``_tags`` of its bases, nearest last."""
+    cls = cls if isinstance(cls, type) else type(cls)
+    tags = dict(TAG_DEFAULTS)
+    if dotted(cls) in THIRD_PARTY:
+        tags.update(THIRD_PARTY[dotted(cls)][0])
+    for base in reversed(cls.__mro__):
+        tags.update(base.__dict__.get("_tags", {}))
+    return tags
+
+
+def test_params(cls: type) -> dict[str, Any]:
+    """Small constructor arguments of ``cls`` for checks (``cls.get_test_params()``, or :data:`THIRD_PARTY`)."""
+    if "get_test_params" in dir(cls):
+        return dict(cls.get_test_params())
+    if dotted(cls) in THIRD_PARTY:
+        return dict(THIRD_PARTY[dotted(cls)][1])
+    return {}
+
+
+test_params.__test__ = False        # not a pytest test, whatever imports it
