@@ -1,5 +1,10 @@
 """Readers for raw CAN logs: candump files and frame arrays, decoded with DBC files (cantools).
 
+Three modules: this one reads (candump parsing, the shared frame decoder, the readers);
+:mod:`~copacc.data.ingest.can_dbc` parses channel-map sources and loads and plans the DBC messages;
+:mod:`~copacc.data.ingest.can_lead` picks the lead target from radar tracks. Their public names are
+importable from here.
+
 Every frame is looked up by its identifier in the DBC files; the messages a channel map names are
 decoded (cantools, ``decode_choices=False``), the named signals are kept and converted to the
 canonical units with :meth:`ChannelMap.convert`. Timestamps become relative to the first frame of
@@ -45,19 +50,34 @@ CanSource(bus='can1', message=None, signals=(), radar=True)
 
 from __future__ import annotations
 
-import difflib
 import logging
 import os
-import re
 from collections.abc import Sequence
-from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
-from copacc.data.ingest.channel_map import ChannelMap, ChannelMapError
+from copacc.data.ingest.can_dbc import (
+    CanReadError,
+    CanSource,
+    _bus_names,
+    _find_message,
+    _pad,
+    _Plan,
+    _plan,
+    load_dbcs,
+    parse_can_source,
+)
+from copacc.data.ingest.can_lead import (
+    _TRACK_SIGNALS,
+    LEAD_CHANNELS,
+    RADAR_TRACKS_SOURCE,
+    TOYOTA_TRACK_MESSAGES,
+    LeadTrack,
+    lead_from_tracks,
+)
+from copacc.data.ingest.channel_map import ChannelMap
 from copacc.data.ingest.raw import RawLog
 
 __all__ = ["CanReadError", "CanSource", "LeadTrack", "RADAR_TRACKS_SOURCE", "LEAD_CHANNELS",
@@ -66,294 +86,7 @@ __all__ = ["CanReadError", "CanSource", "LeadTrack", "RADAR_TRACKS_SOURCE", "LEA
 
 _log = logging.getLogger(__name__)
 
-#: Channel-map source marker: build the lead target from the Toyota radar tracks.
-RADAR_TRACKS_SOURCE = "radar:toyota_tracks"
-#: Canonical channels the lead-target rule can fill -> the output of :func:`lead_from_tracks` they take.
-LEAD_CHANNELS: dict[str, str] = {"target_distance": "distance", "target_rel_speed": "rel_speed",
-                                 "target_valid": "valid"}
-#: The 16 radar track messages of the Toyota (TSS-P) radar, ``toyota_adas.dbc``.
-TOYOTA_TRACK_MESSAGES: tuple[str, ...] = tuple(f"TRACK_A_{i}" for i in range(16))
-_TRACK_SIGNALS = ("LONG_DIST", "LAT_DIST", "REL_SPEED", "VALID")
-_LEAD_DEFAULTS: dict[str, float] = {"max_lateral_m": 1.5, "max_range_m": 255.0, "cycle_gap_s": 0.02}
-
 PathLike = str | os.PathLike[str]
-
-
-class CanReadError(ChannelMapError):
-    """A CAN log that cannot be read as asked; the message names the file and what was expected."""
-
-
-@dataclass(frozen=True)
-class CanSource:
-    """A parsed channel-map source (see the module docstring for the syntax)."""
-
-    bus: str | None
-    message: str | None
-    signals: tuple[str, ...]
-    radar: bool = False
-
-
-_TERM = re.compile(r"^([A-Za-z_][\w]*)\.([A-Za-z_][\w]*)$")
-
-
-def parse_can_source(source: str, bus: str | None = None) -> CanSource:
-    """Parse ``[BUS:]MESSAGE.SIGNAL[+MESSAGE.SIGNAL...]`` or ``[BUS:]radar:toyota_tracks``.
-
-    Parameters
-    ----------
-    source : str
-        The ``source`` of a channel-map entry.
-    bus : str, optional
-        The entry's ``bus`` key; must agree with a bus prefix if both are given.
-
-    Raises
-    ------
-    ValueError
-        If the source does not follow the syntax, or the two bus restrictions disagree.
-    """
-    s = source.strip()
-    radar = s == RADAR_TRACKS_SOURCE or s.endswith(":" + RADAR_TRACKS_SOURCE)
-    body = s[: -len(RADAR_TRACKS_SOURCE)].rstrip(":") if radar else s
-    prefix: str | None = None
-    if radar:
-        prefix = body or None
-    elif ":" in body:
-        prefix, body = body.split(":", 1)
-    if prefix is not None and (not prefix or ":" in prefix or "." in prefix):
-        raise ValueError(f"source {source!r}: bad bus prefix {prefix!r} (expected e.g. 'can0:MESSAGE.SIGNAL')")
-    if bus is not None and prefix is not None and str(bus) != prefix:
-        raise ValueError(f"source {source!r}: bus prefix {prefix!r} disagrees with the entry's bus {bus!r}")
-    the_bus = prefix if prefix is not None else (str(bus) if bus is not None else None)
-    if radar:
-        return CanSource(the_bus, None, (), True)
-    terms = [_TERM.match(p.strip()) for p in body.split("+")]
-    if not all(terms):
-        raise ValueError(f"source {source!r}: expected '[BUS:]MESSAGE.SIGNAL[+MESSAGE.SIGNAL...]' "
-                         f"or '{RADAR_TRACKS_SOURCE}'")
-    msgs = {m.group(1) for m in terms if m}
-    if len(msgs) != 1:
-        raise ValueError(f"source {source!r}: a '+' sum must take all its signals from one message, got {sorted(msgs)}")
-    return CanSource(the_bus, msgs.pop(), tuple(m.group(2) for m in terms if m), False)
-
-
-# ------------------------------------------------------------------------------------------ DBCs
-
-@lru_cache(maxsize=16)
-def _load_dbc_cached(path: str, mtime: float) -> Any:
-    import cantools
-
-    return cantools.database.load_file(path, strict=False)
-
-
-def load_dbcs(dbc_paths: PathLike | Sequence[PathLike]) -> list[tuple[Path, Any]]:
-    """Load DBC files with cantools (``strict=False``); return ``[(path, database), ...]`` in order.
-
-    Raises
-    ------
-    FileNotFoundError
-        Naming a DBC file that does not exist.
-    CanReadError
-        Naming a DBC file cantools cannot parse, or if no DBC is given.
-    """
-    paths = [dbc_paths] if isinstance(dbc_paths, (str, os.PathLike)) else list(dbc_paths)
-    if not paths:
-        raise CanReadError("no DBC file given (expected one or more .dbc paths)")
-    out = []
-    for p in map(Path, paths):
-        if not p.is_file():
-            raise FileNotFoundError(f"DBC file {p} not found (expected a CAN database in DBC format)")
-        try:
-            out.append((p, _load_dbc_cached(str(p.resolve()), p.stat().st_mtime)))
-        except Exception as err:  # cantools raises several parser error types
-            raise CanReadError(f"DBC file {p}: cannot be parsed by cantools: {err}") from err
-    return out
-
-
-def _find_message(dbcs: list[tuple[Path, Any]], name: str) -> tuple[Any, Path] | None:
-    hits = []
-    for p, db in dbcs:
-        try:
-            hits.append((db.get_message_by_name(name), p))
-        except KeyError:
-            continue
-    if len(hits) > 1:
-        _log.warning("message %s is defined in %s; using %s", name, [str(p) for _, p in hits], hits[0][1])
-    return hits[0] if hits else None
-
-
-# ------------------------------------------------------------------------------- lead-target rule
-
-class LeadTrack(NamedTuple):
-    """Lead target per radar cycle (output of :func:`lead_from_tracks`)."""
-
-    t: np.ndarray          #: cycle time (s): time of the cycle's last track frame
-    distance: np.ndarray   #: LONG_DIST of the chosen track (m), NaN without target
-    rel_speed: np.ndarray  #: REL_SPEED of the chosen track (m/s, target minus ego), NaN without target
-    valid: np.ndarray      #: 1.0 if a track was chosen, else 0.0
-    track: np.ndarray      #: index of the chosen track, -1 without target
-
-
-def lead_from_tracks(t: np.ndarray, track: np.ndarray, long_dist: np.ndarray, lat_dist: np.ndarray,
-                     rel_speed: np.ndarray, valid: np.ndarray, *, max_lateral_m: float = 1.5,
-                     max_range_m: float = 255.0, cycle_gap_s: float = 0.02) -> LeadTrack:
-    """Pick the lead target in each radar cycle: the **nearest valid track near the ego axis**.
-
-    The rule, per radar cycle:
-
-    1. A *cycle* is one burst of track frames. Frames (in time order) belong to the current cycle
-       until a track index repeats or more than ``cycle_gap_s`` passes since the previous frame
-       (the RAV4 radar sends its 16 tracks within ~3 ms, every 50 ms). The cycle's time is that
-       of its last frame — when all its information is available.
-    2. Candidates are the tracks of the cycle with ``VALID == 1``, ``|LAT_DIST| < max_lateral_m``
-       and ``LONG_DIST < max_range_m`` (the radar reports 255 m and more for "no measurement").
-    3. The lead is the candidate with the smallest ``LONG_DIST``; its ``LONG_DIST`` and
-       ``REL_SPEED`` (target minus ego: negative when closing) are the cycle's target distance and
-       relative speed, and ``valid`` is 1. Without a candidate: NaN, NaN, 0.
-
-    This is a geometric rule (a straight lane of ``2 * max_lateral_m``); it does not follow lane
-    curvature and does not track over time, so in curves or with a car cutting in it may switch
-    targets from one cycle to the next.
-
-    Parameters
-    ----------
-    t : ndarray (N,)
-        Frame times (s), non-decreasing.
-    track : ndarray (N,)
-        Track index of each frame (0 .. 15).
-    long_dist, lat_dist, rel_speed, valid : ndarray (N,)
-        Decoded ``LONG_DIST`` (m), ``LAT_DIST`` (m), ``REL_SPEED`` (m/s), ``VALID`` (0/1).
-    max_lateral_m : float
-        Half-width of the ego corridor (m).
-    max_range_m : float
-        Distances at or beyond this are not measurements.
-    cycle_gap_s : float
-        A longer pause between two track frames starts a new cycle.
-
-    Returns
-    -------
-    LeadTrack
-        One entry per cycle.
-
-    Examples
-    --------
-    Two cycles of three tracks: in the first, track 1 is nearer than track 0 but 2 m to the side,
-    so track 0 leads; in the second no track is valid and in the corridor.
-
-    >>> import numpy as np
-    >>> t = np.array([0.0, 0.001, 0.002, 0.05, 0.051, 0.052])
-    >>> lead = lead_from_tracks(t, np.array([0, 1, 2, 0, 1, 2]),
-    ...                         long_dist=np.array([40.0, 20.0, 60.0, 40.0, 20.0, 60.0]),
-    ...                         lat_dist=np.array([0.3, 2.0, -0.5, 0.3, 2.0, -0.5]),
-    ...                         rel_speed=np.array([-1.0, 0.0, 2.0, -1.0, 0.0, 2.0]),
-    ...                         valid=np.array([1, 1, 1, 0, 1, 0]))
-    >>> lead.t.tolist(), lead.distance.tolist(), lead.rel_speed.tolist(), lead.valid.tolist()
-    ([0.002, 0.052], [40.0, nan], [-1.0, nan], [1.0, 0.0])
-    """
-    t = np.asarray(t, float)
-    arrs = [np.asarray(a, float) for a in (track, long_dist, lat_dist, rel_speed, valid)]
-    if any(a.shape != t.shape for a in arrs) or t.ndim != 1:
-        raise ValueError(f"lead_from_tracks: all inputs must be 1-D of the same length, got "
-                         f"{[t.shape] + [a.shape for a in arrs]}")
-    trk, dist, lat, vrel, ok = arrs
-    if len(t) and np.any(np.diff(t) < 0):
-        raise ValueError("lead_from_tracks: frame times must be non-decreasing")
-    # cycle id per frame
-    cyc = np.zeros(len(t), dtype=np.int64)
-    seen: set[float] = set()
-    k = 0
-    for i in range(len(t)):
-        if i and (trk[i] in seen or t[i] - t[i - 1] > cycle_gap_s):
-            k += 1
-            seen = set()
-        seen.add(trk[i])
-        cyc[i] = k
-    n = k + 1 if len(t) else 0
-    t_c = np.full(n, np.nan)
-    if n:
-        last = np.append(np.flatnonzero(np.diff(cyc)), len(t) - 1)
-        t_c = t[last]
-    cand = (ok == 1) & (np.abs(lat) < max_lateral_m) & (dist < max_range_m) & np.isfinite(dist)
-    out_d = np.full(n, np.nan)
-    out_v = np.full(n, np.nan)
-    out_k = np.full(n, -1, dtype=np.int64)
-    idx = np.flatnonzero(cand)
-    if len(idx):
-        # nearest candidate per cycle: sort candidates by (cycle, distance), take the first of each cycle
-        order = idx[np.lexsort((dist[idx], cyc[idx]))]
-        first = order[np.append(True, np.diff(cyc[order]) != 0)]
-        out_d[cyc[first]] = dist[first]
-        out_v[cyc[first]] = vrel[first]
-        out_k[cyc[first]] = trk[first].astype(np.int64)
-    return LeadTrack(t_c, out_d, out_v, (out_k >= 0).astype(float), out_k)
-
-
-# ------------------------------------------------------------------------------------- decoding
-
-@dataclass
-class _Plan:
-    canonical: str
-    source: CanSource
-    optional: bool
-    message: Any = None
-
-
-def _bus_names(bus: np.ndarray) -> str:
-    return ", ".join(sorted(set(bus.tolist())))
-
-
-def _close(name: str, dbcs: list[tuple[Path, Any]]) -> list[str]:
-    names = [m.name for _, db in dbcs for m in db.messages]
-    return difflib.get_close_matches(name, names, n=3)
-
-
-def _plan(channel_map: ChannelMap, dbcs: list[tuple[Path, Any]], where: str) -> list[_Plan]:
-    files = [str(p) for p, _ in dbcs]
-    plans = []
-    lead_params: dict[str, float] = {}
-    for canon, entry in channel_map.entries_.items():
-        raw = channel_map.channels[canon]
-        head = f"{where}: channel map {channel_map.name!r}, channel {canon!r}"
-        try:
-            src = parse_can_source(entry.source, raw.get("bus"))
-        except ValueError as err:
-            raise CanReadError(f"{head}: {err}") from None
-        plan = _Plan(canon, src, bool(raw.get("optional", False)))
-        if src.radar:
-            if canon not in LEAD_CHANNELS:
-                raise CanReadError(f"{head}: source {RADAR_TRACKS_SOURCE!r} only fills {sorted(LEAD_CHANNELS)}")
-            for key in _LEAD_DEFAULTS:
-                if key in raw:
-                    if key in lead_params and lead_params[key] != float(raw[key]):
-                        raise CanReadError(f"{head}: {key}={raw[key]} disagrees with {lead_params[key]} "
-                                           f"of another lead channel")
-                    lead_params[key] = float(raw[key])
-            missing = [m for m in TOYOTA_TRACK_MESSAGES if _find_message(dbcs, m) is None]
-            if missing:
-                raise CanReadError(f"{head}: source {RADAR_TRACKS_SOURCE!r} needs the radar track messages "
-                                   f"{missing[0]}..{missing[-1]} (signals {list(_TRACK_SIGNALS)}), not found "
-                                   f"in the DBC files {files} (expected e.g. toyota_adas.dbc)")
-        else:
-            found = _find_message(dbcs, src.message or "")
-            if found is None:
-                hint = _close(src.message or "", dbcs)
-                raise CanReadError(f"{head}: message {src.message!r} (source {entry.source!r}) is not in the DBC "
-                                   f"files {files}" + (f"; close matches: {hint}" if hint else ""))
-            msg, _ = found
-            names = [s.name for s in msg.signals]
-            for sig in src.signals:
-                if sig not in names:
-                    raise CanReadError(f"{head}: message {src.message!r} has no signal {sig!r} "
-                                       f"(it has {names})")
-            plan.message = msg
-        plans.append(plan)
-    for p in plans:
-        if p.source.radar:
-            p.message = {**_LEAD_DEFAULTS, **lead_params}
-    return plans
-
-
-def _pad(payload: bytes, length: int) -> bytes:
-    return payload if len(payload) >= length else payload + b"\x00" * (length - len(payload))
 
 
 def _decode_frames(source: str, t_abs: np.ndarray, bus: np.ndarray, ids: np.ndarray,
