@@ -14,6 +14,6 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree wi
 
 __all__ = ["__version__"]
 
-from copacc.run.identity import register_resolvers as _register_resolvers
+from copacc.resolvers import register_resolvers as _register_resolvers
 
 _register_resolvers()     # ${copacc.sweep_id:}, used by the root config before any app code runs

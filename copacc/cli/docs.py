@@ -49,6 +49,9 @@ def main(argv: list[str] | None = None) -> int:
             _log.info("%s: %s %s", p, "differs in" if args.check else "rewrote", ", ".join(diff))
             if not args.check:
                 p.write_text(fill(t, new))
+    if not args.check:      # the figure of docs/architecture.md, drawn from the source's imports
+        from copacc.run.architecture import plot_layers
+        plot_layers(Path("docs") / "architecture" / "imports.png")
     if args.check and changed:
         sys.exit(1)
     _log.info("%d generated block(s) in %d page(s); %d changed", len(names), len(texts), changed)

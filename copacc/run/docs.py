@@ -102,10 +102,18 @@ def _paper_run(ds: Any, es: Any) -> str:
 
 
 #: block name -> generator(twin data set, its EventSet) -> Markdown
+def _architecture_imports(ds: Any, es: Any) -> str:
+    from copacc.run.architecture import layer_table, upward_imports
+    bad = upward_imports()
+    return layer_table() + "\n\n" + ("Imports against the layers: none." if not bad else
+                                      "Imports against the layers: " + "; ".join(bad) + ".")
+
+
 GENERATORS: dict[str, Callable[[Any, Any], str]] = {
     "twin-counts": _twin_counts, "twin-peaks": _twin_peaks, "twin-realism": _twin_realism,
     "eventset-features": _eventset_features,
     "paper-run": _paper_run,
+    "architecture-imports": _architecture_imports,
 }
 
 

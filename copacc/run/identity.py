@@ -12,11 +12,10 @@
   reuses the finished run instead of training again (``reuse=false`` forces a new one).
 * :func:`config_label` — a readable name from the Hydra choices and overrides
   (``"paper · decoder=ridge"``); run names add the seed.
-* :func:`new_sweep_id` — the identity of one multirun sweep, drawn once per process by the resolver
-  ``${copacc.sweep_id:}`` (registered on ``import copacc``; cached like Hydra's ``${now:}``, so the
-  sweep's jobs, also in joblib workers, see the value of the process that launched them). The root
-  config's ``sweep_id`` and the sweep folder's name carry it: two sweeps started in the same second
-  get two folders, and a job joins only the parent run of its own sweep (:mod:`copacc.run.sweep`).
+* :func:`new_sweep_id` (from :mod:`copacc.resolvers`) — the identity of one multirun sweep, drawn once
+  per process by the resolver ``${copacc.sweep_id:}``. The root config's ``sweep_id`` and the sweep
+  folder's name carry it: two sweeps started in the same second get two folders, and a job joins only
+  the parent run of its own sweep (:mod:`copacc.run.sweep`).
 
 Examples
 --------
@@ -34,11 +33,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import secrets
 from collections.abc import Mapping, Sequence
 
 from omegaconf import DictConfig, OmegaConf
+
+from copacc.resolvers import new_sweep_id, register_resolvers
 
 __all__ = ["COSMETIC_KEYS", "config_id", "config_label", "run_key", "code_digest", "run_name", "new_sweep_id",
            "register_resolvers",
@@ -107,22 +106,3 @@ def config_label(choices: Mapping[str, str | None], overrides: Sequence[str]) ->
 def run_name(label: str, seed: int) -> str:
     """``"<label> · seed <seed>"``."""
     return f"{label} · seed {seed}"
-
-
-def new_sweep_id() -> str:
-    """A new sweep identity: ``<pid in hex>-<8 random hex digits>`` (unique across processes and machines).
-
-    Examples
-    --------
-    >>> a, b = new_sweep_id(), new_sweep_id()
-    >>> a != b and a.split("-")[0] == f"{os.getpid():x}"
-    True
-    """
-    return f"{os.getpid():x}-{secrets.token_hex(4)}"
-
-
-def register_resolvers() -> None:
-    """Register ``${copacc.sweep_id:}`` with OmegaConf (idempotent)."""
-    from omegaconf import OmegaConf
-    if not OmegaConf.has_resolver("copacc.sweep_id"):
-        OmegaConf.register_new_resolver("copacc.sweep_id", new_sweep_id, use_cache=True)
