@@ -1,8 +1,10 @@
 """OmegaConf resolvers of copacc's configs, registered on ``import copacc``.
 
-``${copacc.sweep_id:}`` — :func:`new_sweep_id`, drawn once per process (cached, like Hydra's
-``${now:}``; a sweep's jobs, also in joblib workers, see the value of the process that launched them):
-the identity of a multirun sweep (:mod:`copacc.run.sweep`).
+``${copacc.sweep_id:}`` — :func:`process_sweep_id`: one :func:`new_sweep_id` per process, the
+identity of a multirun sweep (:mod:`copacc.run.sweep`). Every config composed in the process sees the
+same value (two composes of one config are equal); a sweep's jobs in joblib workers see the value of
+the process that launched them, because Hydra hands the workers the launcher's resolved values (as
+for ``${now:}``). One sweep per process is what ``--multirun`` runs.
 
 Examples
 --------
@@ -17,7 +19,9 @@ from __future__ import annotations
 import os
 import secrets
 
-__all__ = ["new_sweep_id", "register_resolvers"]
+__all__ = ["new_sweep_id", "process_sweep_id", "register_resolvers"]
+
+_PROCESS_SWEEP_ID: list[str] = []
 
 
 def new_sweep_id() -> str:
@@ -25,8 +29,15 @@ def new_sweep_id() -> str:
     return f"{os.getpid():x}-{secrets.token_hex(4)}"
 
 
+def process_sweep_id() -> str:
+    """This process's sweep identity (drawn on first use)."""
+    if not _PROCESS_SWEEP_ID:
+        _PROCESS_SWEEP_ID.append(new_sweep_id())
+    return _PROCESS_SWEEP_ID[0]
+
+
 def register_resolvers() -> None:
     """Register ``${copacc.sweep_id:}`` with OmegaConf (idempotent)."""
     from omegaconf import OmegaConf
     if not OmegaConf.has_resolver("copacc.sweep_id"):
-        OmegaConf.register_new_resolver("copacc.sweep_id", new_sweep_id, use_cache=True)
+        OmegaConf.register_new_resolver("copacc.sweep_id", process_sweep_id, use_cache=True)

@@ -30,10 +30,11 @@ PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 
 #: what the twin's simulation reads, relative to :data:`PACKAGE_ROOT` (files or folders).
 TWIN_SOURCES: tuple[str, ...] = (
-    "__init__.py", "locks.py", "data/__init__.py", "data/channels.py", "data/provenance.py", "data/twin")
+    "__init__.py", "locks.py", "resolvers.py", "data/__init__.py", "data/channels.py", "data/provenance.py",
+    "data/twin")
 #: what an EventSet build reads: the whole data layer (readers, sync, events, features, profiles;
 #: the twin's Parquet reader lives in ``data/twin``).
-BUILD_SOURCES: tuple[str, ...] = ("__init__.py", "locks.py", "data")
+BUILD_SOURCES: tuple[str, ...] = ("__init__.py", "locks.py", "resolvers.py", "data")
 
 
 def source_files(parts: Iterable[str], root: Path = PACKAGE_ROOT) -> list[Path]:

@@ -52,6 +52,7 @@ from copacc.data.twin.driver import (
     urgency,
 )
 from copacc.data.twin.scenario import SIGNAL_AFTER, SIGNAL_BEFORE, TRIP_CODES, Encounters
+from copacc.data.twin.stages import integrate, lateral_position, lead_step, perceive, platoon_step, record
 from copacc.data.twin.state import STATE_CHANNELS, VEHICLE_WIDTH_M, derive_state
 from copacc.data.twin.vehicle import Powertrain, drag_accel, traction_limit
 
@@ -273,34 +274,10 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
 
     for k in range(T):
         t = k * dt
-        # --- lead vehicle: episodes towards new target speeds (jerk and acceleration limited) + OU
-        devL = ou_a * devL + ou_b * lead_noise[k]
-        j_ep = (t >= enc.lead_ep_t_s).sum(axis=1)
-        jj = np.maximum(j_ep - 1, 0)
-        dv_ep = np.where(j_ep > 0, enc.lead_ep_dv_mps[rows, jj], 0.0)
-        a_ep = np.where(j_ep > 0, enc.lead_ep_accel_mps2[rows, jj], 0.5)
-        vL_tgt = np.maximum(enc.lead_speed_mps + devL + dv_ep, 5.0)
-        aL = aL + np.clip(np.clip(vL_tgt - vL, -a_ep, a_ep) - aL, -jlead, jlead)
-        # --- lateral position: quintic lane changes (out at t0, back at t_end) plus wander
-        y = W * (_q(t - t0, enc.lane_change_s) - _q(t - t_end, enc.return_change_s)) + \
-            (w_a * np.sin(wo * t + wp)).sum(axis=1)
-        # --- passing-lane platoon: free at its own speed, but its first vehicle follows the ego once the
-        # ego moves into the passing lane ahead of it (time gap 1.5 s)
-        rel1 = x1 - x                        # first vehicle of the platoon, rear bumper to ego front
-        rel1_last = rel1 - enc.lane1_platoon_m
-        gap_b = -rel1 - car_len - veh.length_m
-        behind = (y > 0.3) & (gap_b > 0.0)
-        v1_tgt = np.where(behind, np.minimum(enc.lane1_speed_mps, v + 0.3 * (gap_b - 1.5 * v1)), enc.lane1_speed_mps)
-        a1 = np.clip(v1_tgt - v1, -6.0, 1.5)
-        # --- perception (radar target in the ego's lane)
-        gapL = xL - x
-        lead_in = (np.abs(y) < ac.target_loss_offset_m) & (gapL > 0.0) & (gapL < ac.sensor_range_m)
-        rel1_t = np.where(rel1_last > 0.0, rel1_last, rel1)
-        l1_in = enc.lane1_present & (np.abs(y - W) < ac.target_loss_offset_m) & (rel1_t > 0.0) & \
-            (rel1_t < ac.sensor_range_m)
-        has_t = lead_in | l1_in
-        gapT = np.where(lead_in, gapL, np.where(l1_in, rel1_t, np.nan))
-        vT = np.where(lead_in, vL, np.where(l1_in, v1, np.nan))
+        devL, aL = lead_step(t, devL, aL, vL, lead_noise[k], enc, rows, ou_a, ou_b, jlead)
+        y = lateral_position(t, t0, t_end, enc, W, w_a, wo, wp)
+        rel1, rel1_last, gap_b, a1 = platoon_step(x, x1, v, v1, y, enc, car_len, veh.length_m)
+        gapL, lead_in, rel1_t, l1_in, has_t, gapT, vT = perceive(x, xL, vL, v1, y, rel1, rel1_last, enc, ac, W)
         closing1 = np.maximum(v1 - v, 0.0)
         blocked = enc.lane1_present & (rel1_last < np.maximum(d.gap_accept_front_m, d.gap_accept_front_s * v)) & \
             (gap_b < d.gap_accept_rear_s * closing1 + 2.0)
@@ -429,31 +406,11 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
         overridden |= (pedal > 0.0) & passing & shared     # the act: the throttle pressed while passing
         a_cmd = np.where(manual, np.where(braking, a_brk, a_ped), np.where(driver_in, a_ped, acc_req))
 
-        # --- record the state at time t (before integrating)
-        rec["speed"][k] = v
-        rec["accel_long"][k] = a
-        rec["throttle"][k] = pedal
-        rec["brake"][k] = braking
-        rec["acc_accel_request"][k] = acc_req
-        rec["acc_mode"][k] = driver_in * 2 + acc.following   # 0 cruise, 1 following, 2/3 override
-        rec["target_valid"][k] = has_t
-        rec["target_distance"][k] = gapT
-        rec["target_rel_speed"][k] = vT - v
-        rec["target_accel"][k] = np.where(lead_in, aL, np.where(l1_in, a1, np.nan))
-        rec["lateral_position"][k] = y
-        rec["lead_gap"][k] = gapL
-        rec["lane1_gap"][k] = np.where(enc.lane1_present, rel1, np.nan)
-        rec["desired_accel"][k] = np.where(passing, a_des, np.nan)
-        rec["phase"][k] = phase
-
-        # --- integrate
-        a = pt.step(a_cmd, v, enc.grade_rad, dt)
-        v = np.maximum(v + a * dt, 0.0)
-        x = x + v * dt
-        vL = vL + aL * dt
-        xL = xL + vL * dt
-        v1 = v1 + a1 * dt
-        x1 = x1 + v1 * dt
+        record(rec, k, v=v, a=a, pedal=pedal, braking=braking, acc_req=acc_req,
+               acc_mode=driver_in * 2 + acc.following, has_t=has_t, gapT=gapT, vT=vT, aL=aL, a1=a1,
+               lead_in=lead_in, l1_in=l1_in, y=y, gapL=gapL, rel1=rel1, enc=enc, passing=passing, a_des=a_des,
+               phase=phase)
+        a, v, x, vL, xL, v1, x1 = integrate(pt, a_cmd, v, x, aL, vL, xL, a1, v1, x1, enc, dt)
         if k % 200 == 0 and not (phase < 6).any():
             T = k + 1
             break
@@ -477,12 +434,6 @@ def _safe_accel(gap: np.ndarray, v: np.ndarray, v_ahead: np.ndarray, time_gap_s:
     comfortable 2 m/s^2 cancels before the safety gap (2 m + ``time_gap_s``); inside it they brake (m/s²)."""
     safety = 2.0 + time_gap_s * v
     return np.sqrt(4.0 * np.maximum(gap - safety, 0.0)) - (v - v_ahead) - 0.5 * np.maximum(safety - gap, 0.0)
-
-
-def _q(t_rel: np.ndarray, duration: np.ndarray) -> np.ndarray:
-    """Quintic lane-change position shape (0..1) at time ``t_rel`` after the start."""
-    s = np.clip(t_rel / duration, 0.0, 1.0)
-    return s * s * s * (10.0 + s * (-15.0 + 6.0 * s))
 
 
 def _policy_context(rec: dict[str, np.ndarray], k: int, idx: np.ndarray, enc: Encounters,
