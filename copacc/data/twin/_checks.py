@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-__all__ = ["TwinConfigError", "INTENTS", "fail", "num", "pair", "per_intent", "probs"]
+__all__ = ["TwinConfigError", "INTENTS", "fail", "num", "pair", "per_intent", "probs", "ranged", "check_declared"]
 
 #: Driver intents, ordered by acceleration level.
 INTENTS: tuple[str, ...] = ("flying", "moderate", "aggressive")
@@ -74,3 +74,32 @@ def probs(key: str, value: Any, n: int | None = None) -> None:
         num(f"{key}[{i}]", p, 0, 1)
     if abs(sum(value) - 1.0) > 1e-6:
         fail(key, value, "probabilities summing to 1")
+
+
+def ranged(default: Any, lo: float | None = None, hi: float | None = None, unit: str = "", *,
+           kind: str = "num", lo_open: bool = False) -> Any:
+    """A dataclass field whose allowed range is declared with it: ``mass_kg: float = ranged(1500.0, 500, 5000, "kg")``.
+
+    ``kind`` is ``"num"`` (one number, :func:`num`) or ``"pair"`` (a ``[low, high]`` pair, :func:`pair`);
+    :func:`check_declared` checks every such field of a config. A list default is copied per instance.
+    """
+    from dataclasses import field
+    meta = {"check": (kind, lo, hi, unit, lo_open)}
+    if isinstance(default, (list, dict)):
+        return field(default_factory=lambda: type(default)(default), metadata=meta)
+    return field(default=default, metadata=meta)
+
+
+def check_declared(cfg: Any, prefix: str) -> None:
+    """Check every field of the dataclass ``cfg`` declared with :func:`ranged`; keys are ``<prefix>.<field>``."""
+    from dataclasses import fields
+    for f in fields(cfg):
+        spec = f.metadata.get("check")
+        if spec is None:
+            continue
+        kind, lo, hi, unit, lo_open = spec
+        key, value = f"{prefix}.{f.name}", getattr(cfg, f.name)
+        if kind == "pair":
+            pair(key, value, lo, hi, unit)
+        else:
+            num(key, value, lo, hi, unit, lo_open=lo_open)

@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from copacc.data.twin._checks import INTENTS, TwinConfigError
+from copacc.data.twin._checks import INTENTS, TwinConfigError, check_declared, ranged
 from copacc.data.twin._checks import fail as _fail
 from copacc.data.twin._checks import num as _num
 from copacc.data.twin.config_behaviour import DriverConfig, RoadConfig, TrafficConfig
@@ -55,40 +55,30 @@ RATE_GROUPS: tuple[str, ...] = ("dynamics", "pedals", "acc_control", "acc_hmi", 
 class VehicleConfig:
     """Ego vehicle: longitudinal powertrain and geometry."""
 
-    mass_kg: float = 1650.0
-    drag_area_m2: float = 0.75            #: Cd * A
-    air_density_kgpm3: float = 1.2
-    rolling_resistance: float = 0.011
-    max_power_kw: float = 120.0
-    actuator_lag_s: float = 0.4           #: first-order lag of the powertrain/brake response
-    accel_min_mps2: float = -8.0          #: physical braking limit
-    driver_jerk_max_mps3: float = 6.0     #: rate limit of the human pedal command
-    length_m: float = 4.6
-    wheelbase_m: float = 2.7
-    steering_ratio: float = 15.5
+    mass_kg: float = ranged(1650.0, 500, 5000, "kg")
+    drag_area_m2: float = ranged(0.75, 0.1, 3.0, "m^2")            #: Cd * A
+    air_density_kgpm3: float = ranged(1.2, 0.8, 1.5, "kg/m^3")
+    rolling_resistance: float = ranged(0.011, 0.0, 0.05)
+    max_power_kw: float = ranged(120.0, 20, 1000, "kW")
+    actuator_lag_s: float = ranged(0.4, 0.05, 2.0, "s")           #: first-order lag of the powertrain/brake response
+    accel_min_mps2: float = ranged(-8.0, -12, -2, "m/s^2")          #: physical braking limit
+    driver_jerk_max_mps3: float = ranged(6.0, 0.5, 50, "m/s^3")     #: rate limit of the human pedal command
+    length_m: float = ranged(4.6, 2.5, 20, "m")
+    wheelbase_m: float = ranged(2.7, 1.5, 7, "m")
+    steering_ratio: float = ranged(15.5, 5, 30)
 
     def validate(self, p: str) -> None:
-        _num(f"{p}.mass_kg", self.mass_kg, 500, 5000, "kg")
-        _num(f"{p}.drag_area_m2", self.drag_area_m2, 0.1, 3.0, "m^2")
-        _num(f"{p}.air_density_kgpm3", self.air_density_kgpm3, 0.8, 1.5, "kg/m^3")
-        _num(f"{p}.rolling_resistance", self.rolling_resistance, 0.0, 0.05)
-        _num(f"{p}.max_power_kw", self.max_power_kw, 20, 1000, "kW")
-        _num(f"{p}.actuator_lag_s", self.actuator_lag_s, 0.05, 2.0, "s")
-        _num(f"{p}.accel_min_mps2", self.accel_min_mps2, -12, -2, "m/s^2")
-        _num(f"{p}.driver_jerk_max_mps3", self.driver_jerk_max_mps3, 0.5, 50, "m/s^3")
-        _num(f"{p}.length_m", self.length_m, 2.5, 20, "m")
-        _num(f"{p}.wheelbase_m", self.wheelbase_m, 1.5, 7, "m")
-        _num(f"{p}.steering_ratio", self.steering_ratio, 5, 30)
+        check_declared(self, p)      # the ranges declared with the fields
 
 
 @dataclass
 class AccConfig:
     """Generic, conservative ACC (constant time-gap law with Milanés–Shladover gains)."""
 
-    time_gap_s: float = 1.8
-    standstill_gap_m: float = 5.0
-    sensor_range_m: float = 150.0
-    set_speed_offset_kmh: float = 0.0     #: set speed = driver's desired speed + offset
+    time_gap_s: float = ranged(1.8, 0.5, 4.0, "s")
+    standstill_gap_m: float = ranged(5.0, 0, 20, "m")
+    sensor_range_m: float = ranged(150.0, 30, 300, "m")
+    set_speed_offset_kmh: float = ranged(0.0, -40, 40, "km/h")     #: set speed = driver's desired speed + offset
     cruise_gain_per_s: float = 0.4        #: speed control: a = k (v_set - v)
     closing_gap_gain_per_s2: float = 0.04  #: gap closing (spacing error >= 0): k_e
     closing_speed_gain_per_s: float = 0.8  #: gap closing: k_v
@@ -96,20 +86,18 @@ class AccConfig:
     avoid_speed_gain_per_s: float = 0.23   #: collision avoidance: k_v
     accel_max_speeds_mps: list[float] = field(default_factory=lambda: [0.0, 10.0, 25.0, 40.0])
     accel_max_mps2: list[float] = field(default_factory=lambda: [2.0, 1.6, 1.2, 0.8])
-    decel_min_mps2: float = -3.0          #: floor of the request (collision avoidance)
+    decel_min_mps2: float = ranged(-3.0, -5.0, -0.5, "m/s^2")          #: floor of the request (collision avoidance)
     closing_decel_min_mps2: float = -1.5  #: comfort floor while closing in on a distant target (spacing error >= 0)
-    jerk_max_mps3: float = 2.5
-    target_loss_offset_m: float = 1.2     #: lateral offset from the target's lane centre at which the target is dropped
-    reacc_delay_s: float = 1.5            #: hold time after a target loss before re-accelerating
-    reacc_accel_max_mps2: float = 0.6
-    reacc_jerk_max_mps3: float = 1.0
-    response_delay_s: float = 1.0         #: dead time between the radar's measurement and the following law
+    jerk_max_mps3: float = ranged(2.5, 0.1, 5.0, "m/s^3")
+    target_loss_offset_m: float = ranged(1.2, 0.3, 3.0, "m")     #: lateral offset from the target's lane centre at which the target is dropped
+    reacc_delay_s: float = ranged(1.5, 0, 10, "s")            #: hold time after a target loss before re-accelerating
+    reacc_accel_max_mps2: float = ranged(0.6, 0.05, 2.5, "m/s^2")
+    reacc_jerk_max_mps3: float = ranged(1.0, 0.1, 5.0, "m/s^3")
+    response_delay_s: float = ranged(1.0, 0, 3.0, "s")         #: dead time between the radar's measurement and the following law
 
     def validate(self, p: str) -> None:
-        _num(f"{p}.time_gap_s", self.time_gap_s, 0.5, 4.0, "s")
-        _num(f"{p}.standstill_gap_m", self.standstill_gap_m, 0, 20, "m")
-        _num(f"{p}.sensor_range_m", self.sensor_range_m, 30, 300, "m")
-        _num(f"{p}.set_speed_offset_kmh", self.set_speed_offset_kmh, -40, 40, "km/h")
+        check_declared(self, p)      # the ranges declared with the fields
+        _num(f"{p}.closing_decel_min_mps2", self.closing_decel_min_mps2, self.decel_min_mps2, -0.1, "m/s^2")   # a bound from another field
         for k in ("cruise_gain_per_s", "closing_gap_gain_per_s2", "closing_speed_gain_per_s",
                   "avoid_gap_gain_per_s2", "avoid_speed_gain_per_s"):
             _num(f"{p}.{k}", getattr(self, k), 0, 5, lo_open=True)
@@ -120,14 +108,6 @@ class AccConfig:
             _fail(f"{p}.accel_max_mps2", am, f"a list of {len(sp)} accelerations, one per speed")
         for i, a in enumerate(am):
             _num(f"{p}.accel_max_mps2[{i}]", a, 0.1, 2.5, "m/s^2 (ISO 15622 upper bound 2.5)")
-        _num(f"{p}.decel_min_mps2", self.decel_min_mps2, -5.0, -0.5, "m/s^2")
-        _num(f"{p}.closing_decel_min_mps2", self.closing_decel_min_mps2, self.decel_min_mps2, -0.1, "m/s^2")
-        _num(f"{p}.jerk_max_mps3", self.jerk_max_mps3, 0.1, 5.0, "m/s^3")
-        _num(f"{p}.target_loss_offset_m", self.target_loss_offset_m, 0.3, 3.0, "m")
-        _num(f"{p}.reacc_delay_s", self.reacc_delay_s, 0, 10, "s")
-        _num(f"{p}.reacc_accel_max_mps2", self.reacc_accel_max_mps2, 0.05, 2.5, "m/s^2")
-        _num(f"{p}.reacc_jerk_max_mps3", self.reacc_jerk_max_mps3, 0.1, 5.0, "m/s^3")
-        _num(f"{p}.response_delay_s", self.response_delay_s, 0, 3.0, "s")
 
 
 @dataclass
@@ -138,28 +118,27 @@ class LoggerConfig:
         "dynamics": 100.0, "pedals": 50.0, "acc_control": 50.0, "acc_hmi": 10.0,
         "radar": 20.0, "camera": 20.0, "body": 10.0, "nav": 1.0,
         "map": 10.0})
-    jitter_fraction: float = 0.05          #: timestamp jitter, standard deviation as a fraction of the period
-    drop_prob: float = 0.001               #: probability that one message (all its channels) is lost
+    jitter_fraction: float = ranged(0.05, 0, 0.3)          #: timestamp jitter, standard deviation as a fraction of the period
+    drop_prob: float = ranged(0.001, 0, 0.5)               #: probability that one message (all its channels) is lost
     noise: dict[str, float] = field(default_factory=lambda: {
         "speed": 0.02, "accel_long": 0.04, "accel_lat": 0.04, "yaw_rate": 0.002,
         "steering_angle": 0.2, "throttle": 0.3, "acc_accel_request": 0.0, "acc_set_speed": 0.0,
         "target_distance": 0.15, "target_rel_speed": 0.08, "target_accel": 0.12,
         "lane_offset": 0.03, "speed_limit": 0.0, "road_curvature": 1e-5})
-    accel_bias_sd_mps2: float = 0.02       #: per-trip IMU bias
+    accel_bias_sd_mps2: float = ranged(0.02, 0, 1, "m/s^2")       #: per-trip IMU bias
     formats: list[str] = field(default_factory=lambda: ["parquet", "mdf4"])
     write_truth_state: bool = True         #: also write the noise-free 100 Hz state (ground truth)
-    annotation_jitter_s: float = 0.1       #: standard deviation of a human annotator's t0 / t_end
-    transition_s: float = 6.0              #: cruising stretch between encounters
+    annotation_jitter_s: float = ranged(0.1, 0, 2, "s")       #: standard deviation of a human annotator's t0 / t_end
+    transition_s: float = ranged(6.0, 1, 600, "s")              #: cruising stretch between encounters
     profile_points: int = 100              #: L of the desired-profile ground truth
 
     def validate(self, p: str) -> None:
+        check_declared(self, p)      # the ranges declared with the fields
         if not isinstance(self.rates_hz, dict) or set(self.rates_hz) != set(RATE_GROUPS):
             _fail(f"{p}.rates_hz", self.rates_hz, f"a mapping with exactly the groups {list(RATE_GROUPS)}")
         for g in RATE_GROUPS:
             _num(f"{p}.rates_hz.{g}", self.rates_hz[g], 0, 100, "Hz; at most the 100 Hz simulation rate",
                  lo_open=True)
-        _num(f"{p}.jitter_fraction", self.jitter_fraction, 0, 0.3)
-        _num(f"{p}.drop_prob", self.drop_prob, 0, 0.5)
         if not isinstance(self.noise, dict):
             _fail(f"{p}.noise", self.noise, "a mapping channel -> standard deviation")
         from copacc.data.channels import CHANNELS
@@ -167,12 +146,9 @@ class LoggerConfig:
             if k not in CHANNELS:
                 _fail(f"{p}.noise.{k}", v, f"a canonical channel name, one of {sorted(CHANNELS)}")
             _num(f"{p}.noise.{k}", v, 0, 10, CHANNELS[k].unit)
-        _num(f"{p}.accel_bias_sd_mps2", self.accel_bias_sd_mps2, 0, 1, "m/s^2")
         if not isinstance(self.formats, (list, tuple)) or not self.formats or \
                 not set(self.formats) <= {"parquet", "mdf4"}:
             _fail(f"{p}.formats", self.formats, "a non-empty list of 'parquet' and/or 'mdf4'")
-        _num(f"{p}.annotation_jitter_s", self.annotation_jitter_s, 0, 2, "s")
-        _num(f"{p}.transition_s", self.transition_s, 1, 600, "s")
         if not isinstance(self.profile_points, int) or isinstance(self.profile_points, bool) \
                 or not 4 <= self.profile_points <= 10000:
             _fail(f"{p}.profile_points", self.profile_points, "an integer, 4 <= value <= 10000")
@@ -183,20 +159,18 @@ class SimulationConfig:
     """Numerical settings of the vectorised simulator."""
 
     dt_s: float = 0.01
-    max_episode_s: float = 240.0
+    max_episode_s: float = ranged(240.0, 20, 1200, "s")
     warmup_s: float = 8.0                  #: earliest t0 in an episode (room for the 5 s context window)
-    post_s: float = 3.0                    #: simulated time after the return lane change
+    post_s: float = ranged(3.0, 0, 60, "s")                    #: simulated time after the return lane change
     batch_episodes: int = 2048            #: episodes stepped together (drivers are grouped up to this)
-    oversample: float = 0.1                #: extra encounters simulated to replace incomplete ones
+    oversample: float = ranged(0.1, 0, 2)                #: extra encounters simulated to replace incomplete ones
 
     def validate(self, p: str) -> None:
+        check_declared(self, p)      # the ranges declared with the fields
         _num(f"{p}.dt_s", self.dt_s, 0.001, 0.01, "s (the 100 Hz dynamics channels need dt <= 0.01)")
-        _num(f"{p}.max_episode_s", self.max_episode_s, 20, 1200, "s")
         _num(f"{p}.warmup_s", self.warmup_s, 5.0, 60, "s (>= the 5 s context window)")
-        _num(f"{p}.post_s", self.post_s, 0, 60, "s")
         if not isinstance(self.batch_episodes, int) or not 1 <= self.batch_episodes <= 100000:
             _fail(f"{p}.batch_episodes", self.batch_episodes, "an integer, 1 <= value <= 100000")
-        _num(f"{p}.oversample", self.oversample, 0, 2)
 
 
 @dataclass

@@ -68,3 +68,27 @@ def test_command_line_overrides_reach_the_twin() -> None:
     built = instantiate(cfg.twin)
     assert cfg.seed == 3
     assert built.driver.desired_speed_offset_kmh == 15
+
+
+def _declared() -> list[tuple[str, str, object, tuple]]:
+    """(section, field, config class, (kind, lo, hi, unit, lo_open)) of every range declared with a field."""
+    out = []
+    for section in dataclasses.fields(TwinConfig):
+        cls = section.type if isinstance(section.type, type) else type(getattr(TwinConfig(), section.name))
+        if not dataclasses.is_dataclass(cls):
+            continue
+        for f in dataclasses.fields(cls):
+            if "check" in f.metadata:
+                out.append((section.name, f.name, cls, f.metadata["check"]))
+    return out
+
+
+def test_every_declared_range_is_enforced_with_its_key() -> None:
+    """A value just outside each declared range (and one inside) — the declaration is not decoration."""
+    declared = _declared()
+    assert len(declared) > 100
+    for section, name, cls, (kind, lo, hi, _unit, _lo_open) in declared:
+        bad = (hi + 1.0) if hi is not None else (lo - 1.0)
+        value = [lo, bad] if kind == "pair" else bad
+        with pytest.raises(TwinConfigError, match=rf"twin\.{section}\.{name}(\[1\])? = "):
+            TwinConfig(**{section: cls(**{name: value})})
