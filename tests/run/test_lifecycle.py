@@ -18,8 +18,11 @@ from mlflow.entities import LoggedModelStatus
 from copacc import tracking
 from copacc.run import sweep
 
+# A process started from a pytest-xdist worker inherits SIGINT *ignored* (and Python then keeps it
+# ignored); the held run restores the interpreter's default, as in a terminal, where Ctrl-C arrives.
 _HOLD = textwrap.dedent("""
-    import sys, time
+    import signal, sys, time
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     from copacc import tracking
     with tracking.signals_as_exceptions():
         with tracking.start_run("life", run_name="held") as run:
