@@ -94,8 +94,9 @@ class MlflowSweepCallback(Callback):
             if signum == signal.SIGINT:
                 raise KeyboardInterrupt
             raise RunTerminated(signum)
-        try:
-            self._old_handlers = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)}
+        try:       # a signal the process was started with ignored (SIGINT of a background job) stays ignored
+            self._old_handlers = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)
+                                  if signal.getsignal(s) is not signal.SIG_IGN}
         except ValueError:  # pragma: no cover - not the main thread: no handlers
             self._old_handlers = {}
 
