@@ -4,9 +4,14 @@ For each trip of the annotations the builder finds its log (``<trip>.<ext>`` in 
 reads it through a channel map, synchronises it to one timebase (default 50 Hz), and for each event
 extracts the context and action windows, classifies the mode, computes the 11 features and the
 resampled profile. Every event that cannot be used is **skipped with its reason** (window outside
-the log, overlap with a data gap, no radar target at t0, non-finite values) and listed in the build
-report; the builder logs how many events it kept and every skipped one. A log that lacks a channel
-the features need is an error naming the file and the channel.
+the log, overlap with a data gap, no radar target at t0, non-finite values, a mode that cannot be
+decided, a duration outside the configured limits) and listed in the build report; the builder logs
+how many events it kept and every skipped one: kept + skipped = annotated, always.
+
+A trip whose log is missing, unreadable (truncated, corrupt, not a table), lacks a channel the
+features need or fails the time-scale check is **skipped with its reason** (all its events are
+listed) and the build goes on; when no trip at all can be read, the first trip's error is raised
+(it names the file). Trip names must be plain file names inside the logs folder.
 
 Examples
 --------
@@ -25,7 +30,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from copacc.data.events import EventConfig, classify_mode, read_annotations
+from copacc.data.events import (
+    AnnotationError,
+    EventConfig,
+    ModeUndecidable,
+    check_annotations,
+    check_trip_name,
+    classify_mode,
+    read_annotations,
+    read_trips,
+)
 from copacc.data.eventset import EventSet
 from copacc.data.features import FEATURE_NAMES, REQUIRED_CHANNELS, context_features
 from copacc.data.ingest.channel_map import ChannelMap, ChannelMapError
@@ -33,7 +47,7 @@ from copacc.data.ingest.raw import RawLog
 from copacc.data.ingest.sync import SyncFrame, synchronise
 from copacc.data.profiles import resample_profile
 
-__all__ = ["BuildConfig", "BuildReport", "MissingChannelError", "build_eventset", "events_from_frame",
+__all__ = ["BuildConfig", "BuildReport", "MissingChannelError", "NoLogError", "build_eventset", "events_from_frame",
            "read_log", "WINDOW_CHANNELS"]
 
 _log = logging.getLogger(__name__)
@@ -59,6 +73,8 @@ class BuildConfig:
     window_channels: list[str] = field(default_factory=lambda: list(WINDOW_CHANNELS))
     table_layout: str = "wide"          #: layout of CSV / plain Parquet logs
     time_column: str = "t"
+    signal_column: str = "signal"       #: long layout: the column naming the signal ...
+    value_column: str = "value"         #: ... and the one holding its value
     default_trip_type: str = "auto"     #: used for trips missing from the trips table
     dbc_paths: list[str] = field(default_factory=list)   #: for candump logs and MDF bus logging
     speed_limit_kmh: float | None = None  #: posted limit to use when a log has no speed_limit channel
@@ -72,6 +88,8 @@ class BuildConfig:
             raise ValueError(f"build.max_gap_s = {self.max_gap_s} is invalid: expected > 0 (s)")
         if not (isinstance(self.profile_points, int) and self.profile_points >= 4):
             raise ValueError(f"build.profile_points = {self.profile_points} is invalid: expected an integer >= 4")
+        if self.table_layout not in ("wide", "long"):
+            raise ValueError(f"build.table_layout = {self.table_layout!r} is invalid: expected 'wide' or 'long'")
 
 
 @dataclass
@@ -100,7 +118,8 @@ def read_log(path: Path, channel_map: ChannelMap | None, cfg: BuildConfig) -> Ra
     if channel_map is None:
         raise ChannelMapError(f"{path}: a channel map is needed to read this log (only twin logs have an implicit one)")
     if suf in (".csv", ".parquet"):
-        return read_table(path, channel_map, layout=cfg.table_layout, time_column=cfg.time_column)
+        return read_table(path, channel_map, layout=cfg.table_layout, time_column=cfg.time_column,
+                          signal_column=cfg.signal_column, value_column=cfg.value_column)
     if suf == ".mf4":
         from copacc.data.ingest.readers_mdf import read_mdf4
         return read_mdf4(path, channel_map, dbc_paths=cfg.dbc_paths or None)
@@ -112,12 +131,17 @@ def read_log(path: Path, channel_map: ChannelMap | None, cfg: BuildConfig) -> Ra
     raise ValueError(f"{path}: unknown log format {suf!r}; expected one of {_LOG_SUFFIXES}")
 
 
+class NoLogError(FileNotFoundError):
+    """A trip of the annotations has no log file in the logs folder."""
+
+
 def _find_log(log_dir: Path, trip: str) -> Path:
+    check_trip_name(trip, f"{log_dir}")          # a plain name: the log is an entry of the folder (may be a link)
     for suf in _LOG_SUFFIXES:
         p = log_dir / f"{trip}{suf}"
         if p.is_file():
             return p
-    raise FileNotFoundError(f"{log_dir}: no log for trip {trip!r} (looked for {trip}{{{','.join(_LOG_SUFFIXES)}}})")
+    raise NoLogError(f"{log_dir}: no log for trip {trip!r} (looked for {trip}{{{','.join(_LOG_SUFFIXES)}}})")
 
 
 def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: str, cfg: BuildConfig
@@ -139,13 +163,20 @@ def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: 
         def skip(reason: str) -> None:
             skipped.append({"trip": r.trip, "event": r.event, "reason": reason})  # noqa: B023 - called in this iteration
         a, b = r.t0 - ctx_s, r.t_end
+        dur = float(r.t_end - r.t0)
+        if not cfg.events.min_duration_s <= dur <= cfg.events.max_duration_s:
+            skip(f"duration {dur:.2f} s outside [{cfg.events.min_duration_s:g}, {cfg.events.max_duration_s:g}] s "
+                 f"(build.events.min_duration_s / max_duration_s)")
+            continue
         if a < lo or b > hi:
             skip(f"window [{a:.2f}, {b:.2f}] s is outside the log span [{lo:.2f}, {hi:.2f}] s")
             continue
         gaps = sf.gaps_in(a, b, need)
         if gaps:
             g = gaps[0]
-            skip(f"overlaps a data gap in {g.channel} [{g.t_start:.2f}, {g.t_end:.2f}] s")
+            hint = next((f" ({f.split('; ', 1)[1]})" for f in sf.fixes if f.startswith("wide layout:")
+                         and f"missing samples of {g.channel};" in f), "")
+            skip(f"overlaps a data gap in {g.channel} [{g.t_start:.2f}, {g.t_end:.2f}] s{hint}")
             continue
         k0 = int(np.argmin(np.abs(t - r.t0)))
         if not (np.isfinite(sf.data["target_distance"][k0]) and np.isfinite(sf.data["target_rel_speed"][k0])):
@@ -164,13 +195,17 @@ def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: 
         if not np.all(np.isfinite(acc[act])):
             skip("non-finite longitudinal acceleration in the action window")
             continue
+        try:
+            mode = classify_mode(trip_type, t, sf.data, r.t0, r.t_end, cfg.events)
+        except ModeUndecidable as err:
+            skip(str(err))
+            continue
         prof = resample_profile(t, acc, r.t0, r.t_end, cfg.profile_points)
-        mode = classify_mode(trip_type, t, sf.data, r.t0, r.t_end, cfg.events)
         wsel = (t >= a - 1e-9) & (t <= r.t0 + 1e-9)
         S = int(round(ctx_s * cfg.rate_hz)) + 1
         win = np.stack([np.interp(np.linspace(a, r.t0, S), t, sf.data[c]) if c in sf.data else np.full(S, np.nan)
                         for c in cfg.window_channels]) if wsel.any() else np.full((len(cfg.window_channels), S), np.nan)
-        rows.append({"trip": r.trip, "driver": driver, "event": int(r.event), "mode": mode, "t0": float(r.t0),
+        rows.append({"trip": r.trip, "driver": driver, "event": r.event, "mode": mode, "t0": float(r.t0),
                      "t_end": float(r.t_end), "duration_s": float(r.t_end - r.t0), "x": x, "profile": prof,
                      "window": win.astype(np.float32)})
     return rows, skipped
@@ -190,7 +225,8 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
     channel_map : ChannelMap, optional
         Source -> canonical mapping (not needed for twin logs).
     trips : path or DataFrame, optional
-        ``trip, trip_type[, driver]``; trips missing from it get ``cfg.default_trip_type``.
+        ``trip, trip_type[, driver]`` (checked by :func:`~copacc.data.events.read_trips`); trips
+        missing from it get ``cfg.default_trip_type``.
     cfg : BuildConfig, optional
     progress : bool
         Show a progress bar over trips.
@@ -199,24 +235,40 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
 
     cfg = cfg or BuildConfig()
     log_dir = Path(log_dir)
-    ann = annotations if isinstance(annotations, pd.DataFrame) else read_annotations(annotations)
-    if isinstance(trips, (str, Path)):
-        trips = pd.read_csv(trips)
-    info = {} if trips is None else {str(r["trip"]): r for _, r in trips.iterrows()}
-    rows, skipped, fixes = [], [], []
+    if not log_dir.is_dir():
+        raise FileNotFoundError(f"{log_dir}: logs folder not found (expected one log per trip)")
+    ann = check_annotations(annotations) if isinstance(annotations, pd.DataFrame) else read_annotations(annotations)
+    info = {} if trips is None else {r.trip: r for r in read_trips(trips).itertuples()}
+    rows, skipped, fixes, failed = [], [], [], []
     for trip, g in tqdm(ann.groupby("trip", sort=False), desc="eventset: trips", unit="trip", disable=not progress):
-        path = _find_log(log_dir, trip)
-        raw = read_log(path, channel_map, cfg)
-        sf = synchronise(raw, cfg.rate_hz, cfg.max_gap_s)
+        try:
+            path = _find_log(log_dir, trip)
+            raw = read_log(path, channel_map, cfg)
+            sf = synchronise(raw, cfg.rate_hz, cfg.max_gap_s)
+            ti = info.get(trip)
+            trip_type = str(ti.trip_type) if ti is not None else cfg.default_trip_type
+            driver = str(ti.driver) if ti is not None and hasattr(ti, "driver") else "unknown"
+            r, s = events_from_frame(sf, g, trip_type, driver, cfg)
+        except AnnotationError:
+            raise
+        except (ValueError, OSError) as err:      # the trip's log: missing, unreadable, wrong channels, time scale
+            failed.append(err)
+            why = f"log not usable: {err}"
+            _log.warning("trip %s skipped (%d event(s)): %s", trip, len(g), err)
+            skipped += [{"trip": trip, "event": e, "reason": why} for e in g["event"]]
+            continue
         fixes += [f"{path.name}: {f}" for f in sf.fixes]
-        ti = info.get(trip)
-        trip_type = str(ti["trip_type"]) if ti is not None else cfg.default_trip_type
-        driver = str(ti["driver"]) if ti is not None and "driver" in ti else "unknown"
-        r, s = events_from_frame(sf, g, trip_type, driver, cfg)
         rows += r
         skipped += s
+    if failed and len(failed) == ann["trip"].nunique():         # nothing could be read: the first trip's error
+        if len(failed) > 1:
+            _log.error("no trip of %d could be read; the first error follows", len(failed))
+        raise failed[0]
     report = BuildReport(len(rows), pd.DataFrame(skipped, columns=["trip", "event", "reason"]), fixes)
     report.log()
+    if report.kept + len(report.skipped) != len(ann):             # the promise: nothing is lost silently
+        raise RuntimeError(f"{log_dir}: {len(ann)} annotated event(s) but {report.kept} kept + "
+                           f"{len(report.skipped)} skipped")
     if not rows:
         raise ValueError(f"{log_dir}: no usable event ({len(skipped)} skipped; see the report above)")
     es = EventSet.from_arrays(

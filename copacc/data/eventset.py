@@ -36,6 +36,14 @@ __all__ = ["EventSet", "EVENTSET_VERSION"]
 EVENTSET_VERSION = 1
 
 
+def _event_ids(ids: Any) -> np.ndarray:
+    """Event ids as int64 when every id is an integer, else as text (ids from a real logger may be names)."""
+    ids = list(ids.tolist() if isinstance(ids, np.ndarray) else ids)
+    if all(isinstance(i, (int, np.integer)) and not isinstance(i, bool) for i in ids):
+        return np.asarray(ids, dtype=np.int64)
+    return np.asarray([str(i) for i in ids], dtype=object).astype(str)
+
+
 @dataclass
 class EventSet:
     """Events ready for modelling (see module docstring). Arrays are aligned on the first axis."""
@@ -58,7 +66,7 @@ class EventSet:
     def from_arrays(cls, **kw: Any) -> EventSet:
         for k in ("mode", "trip", "driver"):
             kw[k] = np.asarray(kw[k], dtype=object).astype(str)
-        kw["event"] = np.asarray(kw["event"], dtype=np.int64)
+        kw["event"] = _event_ids(kw["event"])
         for k in ("contexts", "profiles", "durations_s", "t0", "t_end"):
             kw[k] = np.asarray(kw[k], dtype=np.float64)
         es = cls(**kw)
@@ -178,7 +186,7 @@ class EventSet:
             contexts=np.column_stack([tab.column(f"x_{f}").to_numpy() for f in names]) if n else np.zeros((0, len(names))),
             profiles=lst("profile", L), durations_s=tab.column("duration_s").to_numpy(),
             mode=tab.column("mode").to_pylist(), trip=tab.column("trip").to_pylist(),
-            driver=tab.column("driver").to_pylist(), event=tab.column("event").to_numpy(),
+            driver=tab.column("driver").to_pylist(), event=tab.column("event").to_pylist(),
             t0=tab.column("t0").to_numpy(), t_end=tab.column("t_end").to_numpy(),
             windows=windows, window_channels=wch, feature_names=names, meta=meta.get("meta", {}))
         if es.fingerprint != meta["fingerprint"]:

@@ -24,7 +24,8 @@ Behavioural style over [t0 - 5 s, t0]:
 9. ``std_throttle`` (%) — standard deviation of ``throttle``.
 10. ``max_abs_lat_jerk`` (m/s³) — maximum of |lateral jerk|.
 11. ``mean_target_accel`` (m/s²) — mean of ``target_accel``; where a log has no target acceleration
-    channel it is the derivative of ``speed + target_rel_speed`` (same filter as the jerks).
+    channel it is the derivative of ``speed + target_rel_speed`` (same filter as the jerks, on each
+    stretch with a target separately).
 
 **Jerk filter.** Jerks are derivatives of noisy accelerations: they are the first derivative of a
 Savitzky–Golay fit, polynomial order 2 over a window of ``jerk_window_s`` = 0.5 s (rounded to an odd
@@ -74,11 +75,29 @@ ACC_ENGAGED_STATES = (2, 3, 4)
 
 
 def derivative(x: np.ndarray, dt: float, window_s: float = 0.5) -> np.ndarray:
-    """First derivative by a Savitzky–Golay fit (order 2, ``window_s`` long, odd sample count)."""
+    """First derivative by a Savitzky–Golay fit (order 2, ``window_s`` long, odd sample count).
+
+    NaN-safe: a stretch with a non-finite sample has no derivative — the result is all NaN (a
+    feature computed from it is non-finite, and the event is skipped with that reason).
+    """
+    x = np.asarray(x, float)
+    if not np.all(np.isfinite(x)):
+        return np.full(x.shape, np.nan)
     n = max(5, int(round(window_s / dt)) | 1)
     if len(x) < n:
         return np.gradient(x, dt)
     return savgol_filter(x, n, 2, deriv=1, delta=dt, mode="interp")
+
+
+def _derivative_of_runs(x: np.ndarray, dt: float, window_s: float) -> np.ndarray:
+    """:func:`derivative` of each finite run of ``x`` separately (NaN elsewhere, and on runs too short)."""
+    out = np.full(len(x), np.nan)
+    ok = np.isfinite(x)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
+    for a, b in zip(edges[::2], edges[1::2]):
+        if b - a >= 5:
+            out[a:b] = derivative(x[a:b], dt, window_s)
+    return out
 
 
 def _at(t: np.ndarray, x: np.ndarray, t0: float) -> float:
@@ -114,7 +133,7 @@ def context_features(t: np.ndarray, frame: dict[str, np.ndarray], t0: float, win
     if "target_accel" in frame:
         ta = frame["target_accel"][win]
     else:
-        ta = derivative((frame["speed"] + frame["target_rel_speed"])[ext], dt, jerk_window_s)[inner]
+        ta = _derivative_of_runs((frame["speed"] + frame["target_rel_speed"])[ext], dt, jerk_window_s)[inner]
     return {
         "ego_speed": v,
         "rel_speed": rel,

@@ -79,6 +79,7 @@ def check_root_config(cfg: DictConfig) -> None:
     for key in ("cache_dir", "out_dir", "eventset_out", "detect_out"):
         _path(cfg, key, "writable-dir")
     _path(cfg, "logs", "dir")
+    _path(cfg, "eventset", "dir")
     for key in ("annotations", "trips"):
         _path(cfg, key, "file")
     ch = cfg.get("channels")

@@ -1,5 +1,10 @@
 """Data acquisition for the tasks: the configured EventSet (the twin by default, cached; or your logs).
 
+Three sources, by config key: ``eventset=<folder>`` (a prebuilt EventSet, used as is), ``logs=<folder>``
+(your logs, built once into ``<logs>/../eventset-<logs name>-<key>`` and reused while the files, the
+annotations, the channel map and the build config stay the same — see :func:`logs_key`), or neither
+(the digital twin, cached).
+
 Examples
 --------
 >>> from omegaconf import OmegaConf
@@ -23,7 +28,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from copacc.data.twin.config import TwinConfig, TwinConfigError
 
-__all__ = ["build_twin_config", "build_key", "get_eventset", "truth_intents"]
+__all__ = ["build_twin_config", "build_key", "get_eventset", "logs_key", "load_prebuilt", "truth_intents"]
 
 _log = logging.getLogger("copacc.eventset")
 
@@ -62,6 +67,11 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
     from copacc.run.checks import check_root_config
 
     check_root_config(cfg)
+    if cfg.get("eventset"):
+        if cfg.logs is not None:
+            raise ValueError("config keys 'eventset' and 'logs' both set: give a prebuilt EventSet or logs to build "
+                             "one from, not both")
+        return load_prebuilt(cfg)
     bcfg = instantiate(cfg.build)
     ds = None
     if cfg.logs is None:
@@ -80,16 +90,56 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
                                    progress=bool(cfg.progress) and not quiet)
             es.save(out)
             return es, ds, out
-    else:
-        logs = Path(cfg.logs)
-        ann = Path(cfg.annotations) if cfg.annotations else logs.parent / "annotations.csv"
-        trips = Path(cfg.trips) if cfg.trips else None
-        cmap = load_channel_map(cfg.channels) if cfg.channels else None
-        out = Path(cfg.eventset_out) if cfg.eventset_out else logs.parent / "eventset"
-    es, _ = build_eventset(logs, ann, channel_map=cmap, trips=trips, cfg=bcfg,
-                           progress=bool(cfg.progress) and not quiet)
-    es.save(out)
-    return es, ds, out
+    logs = Path(cfg.logs)
+    ann = Path(cfg.annotations) if cfg.annotations else logs.parent / "annotations.csv"
+    trips = Path(cfg.trips) if cfg.trips else None
+    cmap = load_channel_map(cfg.channels) if cfg.channels else None
+    out = Path(cfg.eventset_out) if cfg.eventset_out else logs.parent / f"eventset-{logs.name}-{logs_key(cfg, bcfg)}"
+    from copacc.locks import file_lock
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with file_lock(out.parent / f".{out.name}.lock"):          # sweep workers: one builds, the others reuse
+        if (out / "eventset.json").is_file() and not cfg.force and not cfg.eventset_out:
+            _log.info("reused the EventSet of these logs %s (same files, annotations, map and build config)", out)
+            return EventSet.load(out), None, out
+        es, _ = build_eventset(logs, ann, channel_map=cmap, trips=trips, cfg=bcfg,
+                               progress=bool(cfg.progress) and not quiet)
+        es.save(out)
+    return es, None, out
+
+
+def logs_key(cfg: DictConfig, bcfg: Any) -> str:
+    """Digest of what an EventSet of your logs depends on: every log file (name, size, modification
+    time), the annotations, trips and channel-map files (content), the build config and the builder's code.
+
+    Two folders of logs, or the same folder after a log changed, never share an EventSet folder.
+    """
+    logs = Path(cfg.logs)
+    files = sorted((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in logs.iterdir() if p.is_file())
+
+    def content(p: Any) -> str | None:
+        if not p:
+            return None
+        q = Path(p)
+        return hashlib.sha256(q.read_bytes()).hexdigest() if q.is_file() else str(p)
+    from copacc.data.ingest.channel_map import load_channel_map
+    cmap = load_channel_map(cfg.channels) if cfg.channels else None
+    blob = json.dumps({"logs": str(logs.resolve()), "files": files,
+                       "annotations": content(cfg.annotations or logs.parent / "annotations.csv"),
+                       "trips": content(cfg.trips), "channels": None if cmap is None else repr(sorted(cmap.channels.items())),
+                       "time_unit": None if cmap is None else cmap.time_unit, "build": build_key(bcfg)},
+                      sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+
+def load_prebuilt(cfg: DictConfig) -> tuple[Any, None, Path]:
+    """The EventSet folder given as ``eventset=<folder>`` (checked against its recorded fingerprint)."""
+    from copacc.data.eventset import EventSet
+    folder = Path(cfg.eventset)
+    if not (folder / "eventset.json").is_file():
+        raise FileNotFoundError(f"config key 'eventset': {folder} is not an EventSet folder (expected "
+                                f"eventset.json and eventset.parquet, as written by copacc.cli.eventset)")
+    _log.info("using the prebuilt EventSet %s", folder)
+    return EventSet.load(folder), None, folder
 
 
 def truth_intents(ds: Any, es: Any) -> np.ndarray | None:

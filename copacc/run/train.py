@@ -78,6 +78,8 @@ def _data_identity(cfg: DictConfig, ds: Any, es_dir: Path) -> dict[str, Any]:
     if ds is not None:
         return {"source": "twin", "twin_key": ds.manifest.get("config_key"), "twin_fingerprint": ds.fingerprint,
                 "eventset": str(es_dir)}
+    if cfg.get("eventset"):
+        return {"source": "eventset", "eventset": str(es_dir)}
     return {"source": "logs", "logs": str(cfg.logs), "annotations": str(cfg.annotations), "channels": cfg.channels,
             "eventset": str(es_dir)}
 

@@ -41,7 +41,13 @@ class RawLog:
         return sorted(self.signals)
 
     def span(self) -> tuple[float, float]:
-        """Earliest and latest timestamp over all channels (s)."""
-        lo = min(float(t[0]) for t, _ in self.signals.values() if len(t))
-        hi = max(float(t[-1]) for t, _ in self.signals.values() if len(t))
-        return lo, hi
+        """Earliest and latest finite timestamp over all channels (s), whatever the order of the samples.
+
+        Raises ``ValueError`` naming the source when no channel has a finite timestamp.
+        """
+        ts = [np.asarray(t, float) for t, _ in self.signals.values()]
+        ts = [t[np.isfinite(t)] for t in ts]
+        ts = [t for t in ts if len(t)]
+        if not ts:
+            raise ValueError(f"{self.source}: no channel has a finite timestamp")
+        return min(float(t.min()) for t in ts), max(float(t.max()) for t in ts)

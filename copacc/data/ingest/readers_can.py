@@ -93,6 +93,10 @@ def _decode_frames(source: str, t_abs: np.ndarray, bus: np.ndarray, ids: np.ndar
                    payloads: Sequence[bytes], dbcs: list[tuple[Path, Any]], plans: list[_Plan],
                    channel_map: ChannelMap, buses: Sequence[str] | None, fmt: str) -> RawLog:
     """Shared core of :func:`read_candump` and :func:`read_can_arrays` (see the module docstring)."""
+    if channel_map.uses_extras():
+        raise CanReadError(f"{source}: channel map {channel_map.name!r} derives or gates channel(s) "
+                           f"{channel_map.uses_extras()} (derive / valid_if): the CAN reader does not support that "
+                           f"yet; decode to CSV / Parquet first or map the signals directly")
     n = len(t_abs)
     if n == 0:
         raise CanReadError(f"{source}: no CAN frames in the log (expected {fmt} frames)")

@@ -116,6 +116,10 @@ def read_mdf4(path: PathLike, channel_map: ChannelMap, dbc_paths: PathLike | Seq
     from asammdf import MDF
 
     p = Path(path)
+    if channel_map.uses_extras():
+        raise MdfReadError(f"{p}: channel map {channel_map.name!r} derives or gates channel(s) "
+                           f"{channel_map.uses_extras()} (derive / valid_if): the MDF reader does not support that "
+                           f"yet; export to CSV / Parquet first or map the signals directly")
     if not p.is_file():
         raise FileNotFoundError(f"MDF file {p} not found (expected an MDF4 .mf4 file)")
     dbcs: list[Path] = []

@@ -32,63 +32,115 @@ import pandas as pd
 from copacc.data.ingest.channel_map import ChannelMap, ChannelMapError
 from copacc.data.ingest.raw import RawLog
 
-__all__ = ["read_table", "read_twin_log", "is_twin_parquet", "identity_map"]
+__all__ = ["read_table", "read_twin_log", "is_twin_parquet", "identity_map", "LogReadError"]
 
 
-def _missing(cm: ChannelMap, canon: str, path: Path, have: list[str]) -> str | None:
-    """Return the canonical name if optional, else raise naming file and channel."""
-    if cm.channels[canon].get("optional"):
-        return canon
-    src = cm.entries_[canon].source
-    raise ChannelMapError(f"{path}: channel {canon!r} (source signal {src!r}, channel map {cm.name!r}) "
-                          f"not found; the file has {sorted(have)[:30]}")
+class LogReadError(ChannelMapError):
+    """A log file that cannot be read (names the file, and the row / column / channel where known)."""
+
+
+def _load_frame(path: Path) -> pd.DataFrame:
+    """The file as a DataFrame; every failure (truncated, corrupt, empty, not a table) names the file."""
+    import pyarrow as pa
+
+    try:
+        if path.suffix.lower() in (".parquet", ".pq"):
+            import pyarrow.parquet as pq
+            df = pq.read_table(path, page_checksum_verification=True).to_pandas()
+        else:
+            df = pd.read_csv(path)
+    except pd.errors.EmptyDataError:
+        raise LogReadError(f"{path}: the file is empty (no header, no rows)") from None
+    except (pd.errors.ParserError, UnicodeDecodeError) as err:
+        raise LogReadError(f"{path}: not a readable CSV table: {err}") from None
+    except (pa.ArrowException, OSError) as err:
+        raise LogReadError(f"{path}: not a readable Parquet file (truncated or corrupt?): {err}") from None
+    if df.empty:
+        raise LogReadError(f"{path}: the table has a header but no rows")
+    return df
+
+
+def _numeric(col: pd.Series, path: Path, name: str, rows: pd.Index | None = None) -> np.ndarray:
+    """A column as float64; a non-numeric cell is an error naming the file, column and row."""
+    num = pd.to_numeric(col, errors="coerce")
+    bad = num.isna() & col.notna()
+    if bad.any():
+        i = bad.to_numpy().nonzero()[0][0]
+        row = (col.index if rows is None else rows)[i]
+        raise LogReadError(f"{path}: column {name!r}, data row {int(row) + 1}: {col.iloc[i]!r} is not a number")
+    return num.to_numpy(float)
 
 
 def read_table(path: str | Path, channel_map: ChannelMap, layout: str = "wide", time_column: str = "t",
                signal_column: str = "signal", value_column: str = "value") -> RawLog:
-    """Read a CSV or Parquet log in ``wide`` or ``long`` layout (see module docstring)."""
+    """Read a CSV or Parquet log in ``wide`` or ``long`` layout (see module docstring).
+
+    In the wide layout an empty cell is a missing sample, except in a channel whose map entry says
+    ``nan: absent`` (there it is a value: no target). Non-numeric cells, a missing time / signal /
+    value column, an empty or unreadable file are :class:`LogReadError` naming the file (and the
+    column and row).
+    """
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: log file not found")
-    df = pd.read_parquet(path) if path.suffix.lower() in (".parquet", ".pq") else pd.read_csv(path)
+    df = _load_frame(path)
     if time_column not in df.columns:
-        raise ChannelMapError(f"{path}: time column {time_column!r} not found (columns: {list(df.columns)[:20]})")
-    signals: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    missing: list[str] = []
+        raise LogReadError(f"{path}: time column {time_column!r} not found (columns: {list(df.columns)[:20]}; "
+                           f"set build.time_column)")
+    t_all = _numeric(df[time_column], path, time_column)
+    fetch_map: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    notes: list[str] = []
     if layout == "wide":
-        have = list(df.columns)
-        for canon, e in channel_map.entries_.items():
-            if e.source not in df.columns:
-                missing.append(_missing(channel_map, canon, path, have))
-                continue
-            sub = df[[time_column, e.source]].dropna()
-            signals[canon] = (channel_map.convert_time(sub[time_column].to_numpy(float)),
-                              channel_map.convert(canon, sub[e.source].to_numpy(float)))
+        have = [c for c in df.columns if c != time_column]
+        absent_src = {e.source for c, e in channel_map.entries_.items() if channel_map.channels[c].get("nan") == "absent"}
+
+        def fetch(src: str) -> tuple[np.ndarray, np.ndarray] | None:
+            if src not in df.columns or src == time_column:
+                return None
+            if src not in fetch_map:
+                v = _numeric(df[src], path, src)
+                keep = np.isfinite(t_all) if src in absent_src else np.isfinite(t_all) & ~np.isnan(v)
+                fetch_map[src] = (t_all[keep], v[keep])
+            return fetch_map[src]
+        for c, e in channel_map.entries_.items():
+            if e.nan == "absent" and "nan" not in channel_map.channels[c] and e.source in df.columns \
+                    and df[e.source].isna().any():
+                notes.append(f"wide layout: {int(df[e.source].isna().sum())} empty {e.source!r} cell(s) read as "
+                             f"missing samples of {c}; if an empty cell means 'no target', set 'nan: absent' for "
+                             f"{c} in channel map {channel_map.name!r}")
     elif layout == "long":
         for col in (signal_column, value_column):
             if col not in df.columns:
-                raise ChannelMapError(f"{path}: long layout needs column {col!r} (columns: {list(df.columns)})")
-        groups = {k: g for k, g in df.groupby(signal_column, sort=False)}
-        for canon, e in channel_map.entries_.items():
-            if e.source not in groups:
-                missing.append(_missing(channel_map, canon, path, list(groups)))
-                continue
-            g = groups[e.source]
-            signals[canon] = (channel_map.convert_time(g[time_column].to_numpy(float)),
-                              channel_map.convert(canon, g[value_column].to_numpy(float)))
+                raise LogReadError(f"{path}: long layout needs column {col!r} (columns: {list(df.columns)}; "
+                                   f"set build.signal_column / build.value_column)")
+        vals = _numeric(df[value_column], path, value_column)
+        names = df[signal_column].astype(str).to_numpy()
+        groups = pd.Series(np.arange(len(df))).groupby(names, sort=False).indices
+        have = list(groups)
+
+        def fetch(src: str) -> tuple[np.ndarray, np.ndarray] | None:
+            idx = groups.get(src)
+            return None if idx is None else (t_all[idx], vals[idx])
     else:
-        raise ValueError(f"layout must be 'wide' or 'long', got {layout!r}")
-    return RawLog(str(path), signals, {"missing": missing, "layout": layout})
+        raise ValueError(f"layout must be 'wide' or 'long', got {layout!r} (build.table_layout)")
+    signals, missing, masked = channel_map.read(fetch, have, str(path))
+    return RawLog(str(path), signals, {"missing": missing, "layout": layout, "notes": notes + masked,
+                                       "nan_absent": [c for c in signals if channel_map.nan_means_absent(c)],
+                                       "time_unit": channel_map.time_unit, "channel_map": channel_map.name})
 
 
 def is_twin_parquet(path: str | Path) -> bool:
-    """Whether ``path`` is a twin grouped Parquet log (has the ``copacc`` schema metadata)."""
+    """Whether ``path`` is a twin grouped Parquet log (has the ``copacc`` schema metadata).
+
+    Raises :class:`LogReadError` naming the file when it is not a readable Parquet file at all
+    (truncated, corrupt): that is not "a Parquet log of another kind".
+    """
     import pyarrow.parquet as pq
 
     try:
         md = pq.read_schema(path).metadata or {}
-    except Exception:  # noqa: BLE001 - not a Parquet file at all
-        return False
+    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a damaged file
+        raise LogReadError(f"{path}: not a readable Parquet file (truncated or corrupt?): {err}") from None
     return b"copacc" in md
 
 
@@ -112,16 +164,16 @@ def read_twin_log(path: str | Path, channel_map: ChannelMap | None = None) -> Ra
         raise ChannelMapError(f"{path}: not a twin grouped Parquet log (no 'copacc' schema metadata)")
     cm = channel_map or identity_map()
     by_source = {}
-    for g, df in read_twin_parquet(path).items():
+    try:
+        groups = read_twin_parquet(path).items()
+    except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a damaged file
+        raise LogReadError(f"{path}: not a readable twin Parquet log (truncated or corrupt?): {err}") from None
+    for g, df in groups:
         t = df["t"].to_numpy(float)
         for ch in meta["groups"][g]:
             by_source[ch] = (t, df[ch].to_numpy(float))
-    signals, missing = {}, []
-    for canon, e in cm.entries_.items():
-        if e.source not in by_source:
-            missing.append(_missing(cm, canon, path, list(by_source)))
-            continue
-        t, v = by_source[e.source]
-        signals[canon] = (cm.convert_time(t), cm.convert(canon, v))
+    signals, missing, notes = cm.read(by_source.get, list(by_source), str(path))
     return RawLog(str(path), signals, {"trip": meta.get("trip"), "start_time": meta.get("start_time"),
-                                       "missing": missing, "layout": "twin"})
+                                       "missing": missing, "layout": "twin", "notes": notes,
+                                       "nan_absent": [c for c in signals if cm.nan_means_absent(c)],
+                                       "time_unit": cm.time_unit, "channel_map": cm.name})

@@ -6,9 +6,22 @@ values they had. Nothing is extrapolated: grid times before a channel's first or
 sample are NaN, and so is every grid time inside a *gap* — two consecutive samples further apart
 than ``max_gap_s``. Gaps are returned, so that events touching them can be reported and skipped.
 
-Timestamps that are not strictly increasing are **fixed with a warning**: samples are put in time
-order (stable) and, of duplicated timestamps, the last sample is kept; the fix is logged and listed
-in :attr:`SyncFrame.fixes`.
+Time is handled before anything reads it. Per channel: samples with a non-finite timestamp are
+dropped and counted; timestamps that are not strictly increasing are **fixed with a warning** (put
+in time order, stable; of duplicated timestamps the last sample is kept); only then are the spans
+computed. A **time-scale check** stops with :class:`TimeScaleError` when the fastest channel's median
+sample period is longer than :data:`MAX_PERIOD_S` or shorter than :data:`MIN_PERIOD_S`, or the log
+spans more than :data:`MAX_SPAN_S` — the signature of ms timestamps declared as s (or the reverse)
+in the channel map's ``time_unit``.
+
+Values are checked like timestamps. A NaN / inf value is a **missing sample** (dropped and counted;
+a run of them longer than the gap limit is a gap like any other), except in a channel whose NaN
+means *absent* (the radar channels: "no target"; see ``nan`` in
+:mod:`copacc.data.ingest.channel_map`), where NaN is kept as a value. Discrete channels are checked
+against their enumeration (:mod:`copacc.data.channels`): a value outside it (``acc_state`` = 7) is a
+missing sample too, counted and reported. A channel whose first (last) sample is later (earlier)
+than the log's span by more than its gap limit has a gap there. Every fix is logged and listed in
+:attr:`SyncFrame.fixes`.
 
 Examples
 --------
@@ -29,11 +42,24 @@ import numpy as np
 import pandas as pd
 
 from copacc.data.channels import CHANNELS
+from copacc.data.ingest.channel_map import NAN_ABSENT_CHANNELS
 from copacc.data.ingest.raw import RawLog
 
-__all__ = ["Gap", "SyncFrame", "synchronise", "resample_channel"]
+__all__ = ["Gap", "SyncFrame", "TimeScaleError", "synchronise", "resample_channel", "MAX_PERIOD_S",
+           "MIN_PERIOD_S", "MAX_SPAN_S"]
 
 _log = logging.getLogger(__name__)
+
+#: The fastest channel of a vehicle log samples at least every 2 s (speed, IMU: 10-100 Hz) ...
+MAX_PERIOD_S = 2.0
+#: ... and no faster than 10 kHz.
+MIN_PERIOD_S = 1e-4
+#: One log covers at most a day.
+MAX_SPAN_S = 86_400.0
+
+
+class TimeScaleError(ValueError):
+    """Timestamps whose scale cannot be right (names the file, the channel and the configured unit)."""
 
 
 @dataclass(frozen=True)
@@ -82,7 +108,9 @@ class SyncFrame:
                 and g.t_start < t1 and g.t_end > t0]
 
 
-def _clean(t: np.ndarray, v: np.ndarray, name: str, source: str, fixes: list[str]) -> tuple[np.ndarray, np.ndarray]:
+def _clean(t: np.ndarray, v: np.ndarray, name: str, source: str, fixes: list[str],
+           nan_absent: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """One channel's samples in time order, without bad stamps, and with its missing values removed."""
     t = np.asarray(t, float)
     v = np.asarray(v, float)
     if t.shape != v.shape or t.ndim != 1:
@@ -102,7 +130,61 @@ def _clean(t: np.ndarray, v: np.ndarray, name: str, source: str, fixes: list[str
         msg = f"{name}: {n_back} backwards step(s) re-ordered, {n_dup} duplicated timestamp(s) dropped (kept last)"
         fixes.append(msg)
         _log.warning("%s: %s", source, msg)
+    if nan_absent:
+        inf = np.isinf(v)
+        if inf.any():
+            v = np.where(inf, np.nan, v)
+            fixes.append(f"{name}: {int(inf.sum())} infinite value(s) read as absent (NaN)")
+    else:
+        bad = ~np.isfinite(v)
+        if bad.any():
+            t, v = t[~bad], v[~bad]
+            msg = (f"{name}: {int(bad.sum())} NaN/inf value(s) read as missing samples (a run longer than the gap "
+                   f"limit is a data gap)")
+            fixes.append(msg)
+            _log.warning("%s: %s", source, msg)
+    spec = CHANNELS.get(name)
+    if spec is not None and spec.kind == "discrete" and spec.values and len(v):
+        if name == "lane_id":                              # an open enumeration: any lane index >= 0
+            out = (v < 0) | (v != np.round(v))
+            what = "a non-negative integer lane index"
+        else:
+            out = ~np.isin(v, list(spec.values))
+            what = f"one of {sorted(spec.values)}"
+        if out.any():
+            vals = sorted(set(v[out].tolist()))[:5]
+            t, v = t[~out], v[~out]
+            msg = (f"{name}: {int(out.sum())} sample(s) with value(s) {vals} outside the enumeration (expected "
+                   f"{what}) read as missing samples")
+            fixes.append(msg)
+            _log.warning("%s: %s", source, msg)
     return t, v
+
+
+def _check_time_scale(log: RawLog, cleaned: dict[str, tuple[np.ndarray, np.ndarray]], rate_hz: float) -> None:
+    """Stop when the timestamps cannot be in seconds (see the module docstring)."""
+    unit = log.meta.get("time_unit", "s")
+    where = f"the channel map's time_unit = {unit!r}" + (f" (map {log.meta['channel_map']!r})"
+                                                          if log.meta.get("channel_map") else "")
+    periods = {c: float(np.median(np.diff(t))) for c, (t, _) in cleaned.items() if len(t) > 2}
+    if periods:
+        ch = min(periods, key=periods.get)
+        p = periods[ch]
+        if p > MAX_PERIOD_S:
+            raise TimeScaleError(f"{log.source}: the fastest channel, {ch!r}, has a median sample period of {p:g} s "
+                                 f"(expected <= {MAX_PERIOD_S:g} s for a vehicle log): are the timestamps in ms "
+                                 f"while {where} says otherwise?")
+        if p < MIN_PERIOD_S:
+            raise TimeScaleError(f"{log.source}: the fastest channel, {ch!r}, has a median sample period of {p:g} s "
+                                 f"(expected >= {MIN_PERIOD_S:g} s): are the timestamps in s while {where} says "
+                                 f"a smaller unit?")
+    spans = [(float(t[0]), float(t[-1])) for t, _ in cleaned.values() if len(t)]
+    if spans:
+        lo, hi = min(a for a, _ in spans), max(b for _, b in spans)
+        if hi - lo > MAX_SPAN_S:
+            raise TimeScaleError(f"{log.source}: the log spans {hi - lo:.4g} s ({(hi - lo) / 3600:.3g} h; expected at "
+                                 f"most {MAX_SPAN_S:g} s, one day, = {int(MAX_SPAN_S * rate_hz)} grid points at "
+                                 f"{rate_hz:g} Hz): timestamps in the wrong unit ({where})?")
 
 
 def resample_channel(t: np.ndarray, v: np.ndarray, grid: np.ndarray, kind: str,
@@ -170,18 +252,30 @@ def synchronise(log: RawLog, rate_hz: float = 50.0, max_gap_s: float = 0.5, t_st
     missing = [c for c in chans if c not in log.signals]
     if missing:
         raise KeyError(f"{log.source}: channels {missing} not in the log (has {log.channels})")
-    lo, hi = log.span()
-    lo = lo if t_start is None else t_start
-    hi = hi if t_end is None else t_end
+    absent = set(log.meta["nan_absent"]) if "nan_absent" in log.meta else set(NAN_ABSENT_CHANNELS)
+    fixes: list[str] = []
+    cleaned = {ch: _clean(*log.signals[ch], ch, log.source, fixes, ch in absent) for ch in chans}
+    _check_time_scale(log, cleaned, rate_hz)
+    spans = [(float(t[0]), float(t[-1])) for t, _ in cleaned.values() if len(t)]
+    if not spans:
+        raise ValueError(f"{log.source}: no channel has a usable sample (channels {chans}; see the fixes: {fixes})")
+    lo = min(a for a, _ in spans) if t_start is None else t_start
+    hi = max(b for _, b in spans) if t_end is None else t_end
     k0, k1 = int(np.ceil(lo * rate_hz - 1e-9)), int(np.floor(hi * rate_hz + 1e-9))
     grid = np.arange(k0, k1 + 1) / rate_hz
-    fixes: list[str] = []
     data, gaps = {}, []
     for ch in chans:
-        t, v = _clean(*log.signals[ch], ch, log.source, fixes)
+        t, v = cleaned[ch]
         kind = CHANNELS[ch].kind if ch in CHANNELS else "continuous"
         period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
         limit = max(max_gap_s, gap_periods * period)
         data[ch], g = resample_channel(t, v, grid, kind, limit)
         gaps += [Gap(ch, a, b) for a, b in g]
+        if len(t) and len(grid):                       # a channel that starts late / ends early: gaps at the edges
+            if t[0] - grid[0] > limit:
+                gaps.append(Gap(ch, float(grid[0]), float(t[0])))
+            if grid[-1] - t[-1] > limit:
+                gaps.append(Gap(ch, float(t[-1]), float(grid[-1])))
+    notes = log.meta.get("notes") or []
+    fixes += [f"{k}: {v}" for k, v in notes.items()] if isinstance(notes, dict) else [str(n) for n in notes]
     return SyncFrame(grid, data, gaps, fixes, log.source, rate_hz)

@@ -155,12 +155,13 @@ def write_parquet(path: Path, trip_id: str, groups: dict[str, pd.DataFrame], cfg
                       pa.nulls(int(n_total - offsets[gi + 1]), typ)]
             cols[ch] = pa.chunked_array([c for c in chunks if len(c)], typ)
     table = pa.table(cols).combine_chunks().replace_schema_metadata(_metadata(trip_id, cfg, start_time))
-    pq.write_table(table, path, compression="zstd", compression_level=1, row_group_size=1 << 20)
+    pq.write_table(table, path, compression="zstd", compression_level=1, row_group_size=1 << 20,
+                   write_page_checksum=True)       # readers verify them: a damaged file is an error, not data
 
 
 def read_twin_parquet(path: Path) -> dict[str, pd.DataFrame]:
     """Read a grouped twin Parquet file back into one DataFrame per message group."""
-    table = pq.read_table(path)
+    table = pq.read_table(path, page_checksum_verification=True)
     meta = json.loads(table.schema.metadata[b"copacc"])
     df = table.to_pandas()
     out = {}

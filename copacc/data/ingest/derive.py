@@ -1,0 +1,103 @@
+"""Derived channels of a channel map: a canonical channel computed from source signals.
+
+A small documented set, not an expression language (entry key ``derive``):
+
+* ``angle_rate`` — the time derivative of an angle (e.g. yaw rate from a heading), unwrapped across
+  the ±180° (±π) wrap-around first, so a heading going 359° -> 1° is a rate of +2°/sample, not
+  −358°. Central differences on the samples' own times; NaN samples stay NaN (and so do their
+  neighbours' rates).
+* ``lane_index`` — a lane index from a lane-relative lateral offset (left positive) that jumps at
+  every line crossing: a drop larger than ``jump_m`` (default half of ``lane_width_m``) is a change
+  to the left lane (+1), a rise a change to the right (−1). The index is shifted so that 0 is the
+  rightmost lane the log visits; a NaN offset gives a NaN index there (the count goes on after it).
+* ``mean`` / ``sum`` — of ``sources``, on the first source's timestamps, the others interpolated
+  linearly (NaN where any source is NaN).
+
+Examples
+--------
+>>> import numpy as np
+>>> from copacc.data.ingest.channel_map import ChannelMap
+>>> cm = ChannelMap("demo", {"yaw_rate": {"derive": "angle_rate", "source": "Heading", "unit": "deg"}})
+>>> t = np.array([0.0, 1.0, 2.0])
+>>> _, v = derive_channel(cm.entries_["yaw_rate"], [(t, np.array([358.0, 0.0, 2.0]))], "demo")
+>>> np.degrees(v).round(6).tolist()
+[2.0, 2.0, 2.0]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from copacc.data.channels import CHANNELS
+from copacc.data.ingest.channel_map import ChannelEntry, ChannelMapError, convert_unit
+
+__all__ = ["derive_channel", "angle_rate", "lane_index"]
+
+
+def angle_rate(t_s: np.ndarray, angle: np.ndarray, period: float) -> np.ndarray:
+    """d(angle)/dt after unwrapping with ``period`` (360 for degrees, 2π for radians); (N,) -> (N,)."""
+    out = np.full(len(angle), np.nan)
+    ok = np.isfinite(angle) & np.isfinite(t_s)
+    if ok.sum() < 2:
+        return out
+    un = np.unwrap(angle[ok], period=period)
+    out[ok] = np.gradient(un, t_s[ok])
+    return out
+
+
+def lane_index(offset_m: np.ndarray, jump_m: float) -> np.ndarray:
+    """Relative lane index (0 = rightmost visited) from a lane-relative offset (m, left positive); (N,) -> (N,)."""
+    out = np.full(len(offset_m), np.nan)
+    ok = np.flatnonzero(np.isfinite(offset_m))
+    if len(ok) == 0:
+        return out
+    y = offset_m[ok]
+    step = np.diff(y)
+    change = np.where(step < -jump_m, 1, np.where(step > jump_m, -1, 0))
+    idx = np.concatenate([[0], np.cumsum(change)])
+    out[ok] = idx - idx.min()
+    return out
+
+
+def derive_channel(e: ChannelEntry, sources: list[tuple[np.ndarray, np.ndarray]], where: str
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Compute the derived channel of entry ``e`` from its sources.
+
+    Parameters
+    ----------
+    e : ChannelEntry
+        An entry with ``derive`` set.
+    sources : list of (t_s, values)
+        One per source signal: times in s, values masked and in the entry's unit.
+    where : str
+        The file, for error messages.
+
+    Returns
+    -------
+    t_s, values
+        On the first source's timestamps, in the canonical unit.
+    """
+    target = CHANNELS[e.canonical].unit
+    t, v = np.asarray(sources[0][0], float), np.asarray(sources[0][1], float)
+    order = np.argsort(t, kind="stable")
+    t, v = t[order], v[order]
+    if e.derive == "angle_rate":
+        period = 360.0 if e.unit == "deg" else 2 * np.pi
+        return t, convert_unit(angle_rate(t, v, period), f"{e.unit}/s", target)
+    if e.derive == "lane_index":
+        off = convert_unit(v, e.unit, "m")
+        return t, lane_index(off, e.jump_m if e.jump_m is not None else e.lane_width_m / 2)
+    if e.derive in ("mean", "sum"):
+        cols = [v]
+        for ts, vs in sources[1:]:
+            ts, vs = np.asarray(ts, float), np.asarray(vs, float)
+            o = np.argsort(ts, kind="stable")
+            ts, vs = ts[o], vs[o]
+            if len(ts) == 0:
+                raise ChannelMapError(f"{where}: channel {e.canonical!r}: a source of derive = {e.derive} has no sample")
+            x = np.interp(t, ts, vs, left=np.nan, right=np.nan)
+            cols.append(x)
+        m = np.vstack(cols)                                    # (n_sources, N)
+        out = m.mean(axis=0) if e.derive == "mean" else m.sum(axis=0)
+        return t, convert_unit(out, e.unit, target)
+    raise ChannelMapError(f"{where}: channel {e.canonical!r}: unknown derivation {e.derive!r}")
