@@ -14,7 +14,14 @@ import pandas as pd
 import pytest
 
 from copacc.data.build import BuildConfig, build_eventset
-from copacc.data.events import AnnotationError, EventConfig, ModeUndecidable, classify_mode, read_annotations, read_trips
+from copacc.data.events import (
+    AnnotationError,
+    EventConfig,
+    ModeUndecidable,
+    classify_mode,
+    read_annotations,
+    read_trips,
+)
 from copacc.data.eventset import EventSet
 from copacc.data.features import derivative
 from copacc.data.ingest.channel_map import ChannelMap, ChannelMapError
@@ -348,3 +355,52 @@ def test_worked_example_example_sim_map(tmp_path: Path) -> None:
     assert np.allclose(np.degrees(yr), 0.5)
     t, lane = raw.signals["lane_id"]
     assert lane[t < 59.9].max() == 0 and lane[t > 60].min() == 1
+
+
+# ----------------------------------------------------------------------------- the twin's own Parquet
+
+def _twin_parquet(path: Path) -> None:
+    from copacc.data.channels import CHANNELS
+    from copacc.data.twin.config import LoggerConfig
+    from copacc.data.twin.logger import GROUPS, write_parquet
+
+    rng = np.random.default_rng(0)
+    t = np.arange(0, 60, 0.01)
+    groups = {g: pd.DataFrame({"t": t, **{c: (rng.integers(0, 2, len(t)) if CHANNELS[c].kind == "discrete"
+                                              else rng.normal(size=len(t)).astype(np.float32)) for c in chans}})
+              for g, chans in GROUPS.items()}
+    write_parquet(path, "trip1", groups, LoggerConfig(), "2026-01-01T00:00:00")
+
+
+def test_a_damaged_twin_parquet_is_an_error_naming_the_file(tmp_path: Path) -> None:
+    from copacc.data.build import read_log
+    from copacc.data.ingest.readers_table import read_twin_log
+
+    _twin_parquet(tmp_path / "trip1.parquet")
+    raw = read_twin_log(tmp_path / "trip1.parquet")
+    assert len(raw.signals["speed"][0]) == 6000
+    data = bytearray((tmp_path / "trip1.parquet").read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 20_000] = bytes(20_000)                                     # a zeroed 20 kB block
+    (tmp_path / "zeroed.parquet").write_bytes(bytes(data))
+    with pytest.raises(LogReadError, match=r"zeroed.parquet: not a readable twin Parquet log"):
+        read_log(tmp_path / "zeroed.parquet", None, BuildConfig())
+    (tmp_path / "cut.parquet").write_bytes(bytes(data[: len(data) // 3]))
+    with pytest.raises(LogReadError, match=r"cut.parquet: not a readable Parquet file \(truncated or corrupt"):
+        read_log(tmp_path / "cut.parquet", None, BuildConfig())               # not "a channel map is needed"
+
+
+def test_page_checksums_catch_a_zeroed_block_that_would_decode_silently(tmp_path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    df = _car(tmp_path)
+    tab = pa.Table.from_pandas(df, preserve_index=False)
+    pq.write_table(tab, tmp_path / "car2.parquet", compression="none", write_page_checksum=True)
+    data = bytearray((tmp_path / "car2.parquet").read_bytes())
+    mid = len(data) // 2
+    data[mid:mid + 2_000] = bytes(2_000)                                       # uncompressed: zeros decode as zeros
+    (tmp_path / "car2.parquet").write_bytes(bytes(data))
+    assert pq.read_table(tmp_path / "car2.parquet").num_rows == len(df)        # without verification: silent
+    with pytest.raises(LogReadError, match=r"car2.parquet: not a readable Parquet file.*(?i:checksum|crc)"):
+        read_table(tmp_path / "car2.parquet", _map())
