@@ -94,15 +94,20 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
     ann = Path(cfg.annotations) if cfg.annotations else logs.parent / "annotations.csv"
     trips = Path(cfg.trips) if cfg.trips else None
     cmap = load_channel_map(cfg.channels) if cfg.channels else None
-    out = Path(cfg.eventset_out) if cfg.eventset_out else logs.parent / f"eventset-{logs.name}-{logs_key(cfg, bcfg)}"
+    key = logs_key(cfg, bcfg)
+    out = Path(cfg.eventset_out) if cfg.eventset_out else logs.parent / f"eventset-{logs.name}-{key}"
     from copacc.locks import file_lock
     out.parent.mkdir(parents=True, exist_ok=True)
     with file_lock(out.parent / f".{out.name}.lock"):          # sweep workers: one builds, the others reuse
-        if (out / "eventset.json").is_file() and not cfg.force and not cfg.eventset_out:
-            _log.info("reused the EventSet of these logs %s (same files, annotations, map and build config)", out)
-            return EventSet.load(out), None, out
+        if (out / "eventset.json").is_file() and not cfg.force:
+            old = EventSet.load(out)
+            if old.meta.get("inputs_key") == key:
+                _log.info("reused the EventSet of these logs %s (same files, annotations, map and build config)", out)
+                return old, None, out
+            _log.info("%s holds an EventSet of other inputs: rebuilding it", out)
         es, _ = build_eventset(logs, ann, channel_map=cmap, trips=trips, cfg=bcfg,
                                progress=bool(cfg.progress) and not quiet)
+        es.meta["inputs_key"] = key
         es.save(out)
     return es, None, out
 

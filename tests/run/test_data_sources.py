@@ -53,6 +53,14 @@ def test_own_logs_are_built_once_per_set_of_inputs(tmp_path: Path, monkeypatch: 
     logs_b, _ = _driver(tmp_path, "ben")
     _, _, out_b = get_eventset(_cfg(logs=logs_b, channels=cmap))
     assert out_b.parent == logs_b.parent and out_b != out
+    # an explicit eventset_out is reused while the inputs stay the same, rebuilt when they change
+    fixed = tmp_path / "fixed"
+    n0 = len(calls)
+    get_eventset(_cfg(logs=logs, channels=cmap, eventset_out=fixed))
+    get_eventset(_cfg(logs=logs, channels=cmap, eventset_out=fixed))
+    assert len(calls) == n0 + 1
+    get_eventset(_cfg(logs=logs_b, channels=cmap, eventset_out=fixed))
+    assert len(calls) == n0 + 2
 
 
 def test_a_prebuilt_eventset_is_used_as_is(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
