@@ -301,7 +301,6 @@ def _hold(t_flag: np.ndarray, flag: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 def _extras(canon: str, spec: dict[str, Any], where: str) -> dict[str, Any]:
     """The masking / derivation keys of one entry, checked."""
-    from copacc.data.channels import CHANNELS as _C
     out: dict[str, Any] = {}
     inv = spec.get("invalid")
     if inv is not None:
@@ -339,9 +338,9 @@ def _extras(canon: str, spec: dict[str, Any], where: str) -> dict[str, Any]:
             if spec["unit"] not in ("deg", "rad"):
                 raise ChannelMapError(f"{where}: derive = angle_rate needs unit 'deg' or 'rad' (the angle's unit), "
                                       f"got {spec['unit']!r}")
-            if _C[canon].unit not in ("rad/s", "deg/s"):
+            if CHANNELS[canon].unit not in ("rad/s", "deg/s"):
                 raise ChannelMapError(f"{where}: derive = angle_rate makes a rate: the channel's unit is "
-                                      f"{_C[canon].unit!r}, expected rad/s or deg/s")
+                                      f"{CHANNELS[canon].unit!r}, expected rad/s or deg/s")
         if der == "lane_index":
             if canon != "lane_id":
                 raise ChannelMapError(f"{where}: derive = lane_index makes the channel 'lane_id', not {canon!r}")
