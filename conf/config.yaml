@@ -28,10 +28,12 @@ logs: null         # folder with one log per trip: <trip>.parquet | .mf4 | .csv 
 annotations: null  # CSV: trip, event, t0, t_end   (default: <logs>/../annotations.csv)
 trips: null        # CSV: trip, trip_type[, driver] (optional)
 channels: null     # channel map: a name in conf/data/channels/ or a YAML path (not needed for twin logs)
-eventset_out: null # where to save the EventSet (default: beside the logs / in the twin data set folder)
+eventset_out: null # where to save the EventSet (default: <logs>/../eventset-<logs name>-<key of files, annotations, map, build>, reused while they stay the same; the twin's: in its data set folder)
+eventset: null     # a prebuilt EventSet folder (eventset.json + .parquet, from copacc.cli.eventset): every app uses it as is, nothing is built
 
 # overtake detection (copacc.cli.detect)
 detect_out: null   # folder for the detected annotations and figures (default: in the twin data set folder)
+detect_ignore: [annotations.csv, trips.csv, lane_changes.csv, detect_skipped.csv, "*.tmp", ".*"]   # files in the logs folder that are not logs (shell patterns on the name); files with another extension than .parquet/.mf4/.csv/.log are ignored anyway
 n_figures: 3       # trips with a detection figure
 downstream: false  # also train the paper pipeline on the detected annotations and compare
 

@@ -1,59 +1,231 @@
 """The detection task: find the overtakes in a folder of logs, write annotations, score them against the twin.
 
-:func:`detect_folder` runs a detector over every log of a folder (one trip in memory at a time);
-:func:`run_detection` is the whole task of ``python -m copacc.cli.detect``: the logs (the twin's by
-default), ``annotations.csv`` (trip, event, t0, t_end, direction, confidence — the EventSet build
-takes it like a hand-made one), one figure per trip for the first ``n_figures`` trips, on twin data the
-scores against the ground-truth passing phases (precision, recall, F1, t0/t_end errors), optionally the
-paper pipeline on detected vs annotated events (``downstream=true``), all logged to MLflow (experiment
-``detection``).
+:func:`detect_logs` runs a detector over every log of a folder, one trip in memory at a time, reading
+each log exactly as the EventSet build does (:func:`copacc.data.build.read_log` with the
+:class:`~copacc.data.build.BuildConfig`: ``table_layout``, ``time_column``, ``dbc_paths``, ...;
+synchronised at its ``rate_hz`` / ``max_gap_s``); :func:`detect_folder` is its short form (annotations
+and frames). :func:`run_detection` is the whole task of ``python -m copacc.cli.detect``: the logs (the
+twin's by default), one figure per trip for the first ``n_figures`` trips, on twin data the scores
+against the ground-truth passing phases (precision, recall, F1, t0/t_end errors), optionally the paper
+pipeline on detected vs annotated events (``downstream=true``), all logged to MLflow (experiment
+``detection``). It writes, in ``detect_out``:
+
+* ``annotations.csv`` — trip, event, t0, t_end, direction, confidence, lane_change_s, t_end_rule
+  (``return``: the event ends at the start of the return; ``pass``: the ego stayed in the passing lane
+  and the event ends when the lead was passed, see :mod:`copacc.detect.detectors`). The EventSet build
+  takes it like a hand-made one.
+* ``lane_changes.csv`` — every lane change the detector found (the detectors' ``lane_changes_``):
+  trip, change, t_start, t_end, duration_s, direction, shift_m, used_in_event, role (out / return)
+  and rejected (why a change was left out, e.g. a fitted duration outside
+  ``[min_change_s, max_change_s]``).
+* ``detect_skipped.csv`` — trip, file, reason: the trips that could not be used (read error, missing
+  channel, :class:`~copacc.detect.DetectorError`); each is logged, the other trips go on. If every
+  trip fails, :class:`DetectionError` lists them.
+
+Which files are logs: one per trip, ``<trip>.parquet | .mf4 | .csv | .log`` (Parquet preferred when a
+trip has several); any other file, and any file matching a pattern of ``detect_ignore`` (root config,
+shell-style patterns on the file name, default ``[annotations.csv, trips.csv, lane_changes.csv,
+detect_skipped.csv, "*.tmp", ".*"]``), is ignored, with one logged note listing them.
 """
 
 from __future__ import annotations
 
+import fnmatch
 import logging
 import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
+from hydra.errors import InstantiationException
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 
-__all__ = ["detect_folder", "run_detection"]
+__all__ = ["DEFAULT_IGNORE", "LOG_SUFFIXES", "DetectionError", "FolderDetection", "detect_folder", "detect_logs",
+           "run_detection"]
 
 _log = logging.getLogger("copacc.detect")
 
+#: Log formats, in order of preference when a trip has several.
+LOG_SUFFIXES: tuple[str, ...] = (".parquet", ".mf4", ".csv", ".log")
+#: File-name patterns in a logs folder that are never logs (root config key ``detect_ignore``).
+DEFAULT_IGNORE: tuple[str, ...] = ("annotations.csv", "trips.csv", "lane_changes.csv", "detect_skipped.csv",
+                                   "*.tmp", ".*")
+#: Columns of ``detect_skipped.csv``.
+SKIPPED_COLUMNS: tuple[str, ...] = ("trip", "file", "reason")
 
-def detect_folder(log_dir: Path, detector: object, channel_map: object = None, rate_hz: float = 50.0,
-                  progress: bool = True, trips: list[str] | None = None, keep_frames: int = 0
-                  ) -> tuple[pd.DataFrame, dict]:
+
+class DetectionError(ValueError):
+    """No trip of a logs folder could be used (the message lists every trip and why).
+
+    ``skipped`` holds the failed trips (trip, file, reason), empty when the folder holds no log.
+    """
+
+    def __init__(self, message: str, skipped: pd.DataFrame | None = None) -> None:
+        super().__init__(message)
+        self.skipped = pd.DataFrame(columns=list(SKIPPED_COLUMNS)) if skipped is None else skipped
+
+
+@dataclass
+class FolderDetection:
+    """What :func:`detect_logs` found in a folder of logs.
+
+    Attributes
+    ----------
+    annotations : DataFrame
+        The overtakes, annotation format (see :data:`copacc.detect.detectors.EVENT_COLUMNS`).
+    lane_changes : DataFrame
+        Every lane change found (:data:`copacc.detect.detectors.LANE_CHANGE_COLUMNS`).
+    skipped : DataFrame
+        Trips that could not be used: trip, file, reason.
+    ignored : list of Path
+        Files of the folder that were not read (not a log, a ``detect_ignore`` pattern, or a second
+        log of a trip).
+    frames : dict of str to SyncFrame
+        The synchronised frames of the first ``keep_frames`` trips (for figures).
+    n_trips : int
+        Trips that were read and searched (not counting the skipped ones).
+    """
+
+    annotations: pd.DataFrame
+    lane_changes: pd.DataFrame
+    skipped: pd.DataFrame
+    n_trips: int = 0
+    ignored: list[Path] = field(default_factory=list)
+    frames: dict[str, Any] = field(default_factory=dict)
+
+
+def _list_logs(log_dir: Path, ignore: Sequence[str]) -> tuple[dict[str, Path], list[Path]]:
+    """One log per trip (Parquet preferred), and the files left out, with a logged note."""
+    if not log_dir.is_dir():
+        raise DetectionError(f"{log_dir}: logs folder not found (expected one log per trip: "
+                             f"<trip>{{{','.join(LOG_SUFFIXES)}}})")
+    order = {s: i for i, s in enumerate(LOG_SUFFIXES)}
+    not_logs, logs, by_trip, seconds = [], [], {}, []
+    for p in sorted(log_dir.iterdir()):
+        is_log = p.is_file() and p.suffix.lower() in order and not any(fnmatch.fnmatchcase(p.name, pat) for pat in ignore)
+        (logs if is_log else not_logs).append(p)
+    for p in sorted(logs, key=lambda p: (p.stem, order[p.suffix.lower()])):
+        if p.stem in by_trip:
+            seconds.append(p)
+        else:
+            by_trip[p.stem] = p
+    if not_logs:
+        _log.info("%s: ignored %d file(s) that are not logs (extension not one of %s, or matching detect_ignore "
+                  "%s): %s", log_dir, len(not_logs), "/".join(LOG_SUFFIXES), list(ignore),
+                  ", ".join(p.name + ("/" if p.is_dir() else "") for p in not_logs))
+    if seconds:
+        _log.info("%s: %d trip(s) have several logs; read the preferred format (%s), ignored: %s", log_dir,
+                  len(seconds), " > ".join(LOG_SUFFIXES), ", ".join(p.name for p in seconds))
+    if not by_trip:
+        raise DetectionError(f"{log_dir}: no log found (expected <trip>{{{','.join(LOG_SUFFIXES)}}}"
+                             + (f"; ignored: {', '.join(p.name for p in not_logs)}" if not_logs else "") + ")")
+    return by_trip, not_logs + seconds
+
+
+def detect_logs(log_dir: str | Path, detector: Any, channel_map: Any = None, build: Any = None,
+                progress: bool = True, trips: list[str] | None = None, keep_frames: int = 0,
+                ignore: Sequence[str] = DEFAULT_IGNORE) -> FolderDetection:
     """Run ``detector`` on every log of ``log_dir`` (or the listed trips), one trip in memory at a time.
 
-    Returns the annotations and the synchronised frames of the first ``keep_frames`` trips (for figures).
+    Parameters
+    ----------
+    log_dir : path
+        Folder with one log per trip (see the module docstring for which files are read).
+    detector : LaneDetector or KinematicDetector
+        Anything with ``detect(t, data, trip=, source=)``; its ``lane_changes_`` (if any) is collected.
+    channel_map : ChannelMap, optional
+        Source -> canonical mapping (not needed for twin logs).
+    build : BuildConfig, optional
+        How logs are read and synchronised (the EventSet build's settings; default ``BuildConfig()``).
+    progress : bool
+        Show a progress bar over trips.
+    trips : list of str, optional
+        Only these trips.
+    keep_frames : int
+        Keep the synchronised frames of the first this many trips (for figures).
+    ignore : sequence of str
+        File-name patterns that are not logs (``detect_ignore``).
+
+    Returns
+    -------
+    FolderDetection
+
+    Raises
+    ------
+    DetectionError
+        The folder is missing, holds no log, or no trip could be used (every trip and its reason listed).
     """
     from tqdm.auto import tqdm
 
     from copacc.data.build import BuildConfig, read_log
     from copacc.data.ingest.sync import synchronise
+    from copacc.detect.detectors import EVENT_COLUMNS, LANE_CHANGE_COLUMNS
 
-    order = {".parquet": 0, ".mf4": 1, ".csv": 2, ".log": 3}     # one log per trip; Parquet preferred
-    paths = sorted((p for p in log_dir.iterdir() if p.suffix.lower() in order),
-                   key=lambda p: (p.stem, order[p.suffix.lower()]))
-    by_trip: dict[str, Path] = {}
-    for p in paths:
-        by_trip.setdefault(p.stem, p)
+    build = BuildConfig() if build is None else build
+    if not isinstance(build, BuildConfig):
+        raise TypeError(f"detect_logs: build must be a BuildConfig (config group build), got {type(build).__name__}")
+    log_dir = Path(log_dir)
+    by_trip, ignored = _list_logs(log_dir, list(ignore))
     if trips is not None:
         by_trip = {k: v for k, v in by_trip.items() if k in trips}
-    out, frames = [], {}
+    out, changes, skipped, frames = [], [], [], {}
     for trip, p in tqdm(sorted(by_trip.items()), desc="detect: trips", unit="trip", disable=not progress):
-        raw = read_log(p, channel_map, BuildConfig())
-        sf = synchronise(raw, rate_hz)
-        out.append(detector.detect(sf.t, sf.data, trip=trip, source=str(p)))
+        try:
+            raw = read_log(p, channel_map, build)
+            sf = synchronise(raw, build.rate_hz, build.max_gap_s)
+            ev = detector.detect(sf.t, sf.data, trip=trip, source=str(p))
+        except (ValueError, OSError, KeyError) as err:   # read error, missing channel, DetectorError, time scale
+            reason = f"{type(err).__name__}: {err}".replace("\n", " ")
+            _log.warning("trip %s skipped (%s): %s", trip, p, reason)
+            skipped.append({"trip": trip, "file": str(p), "reason": reason})
+            continue
+        out.append(ev)
+        lc = getattr(detector, "lane_changes_", None)
+        if lc is not None and len(lc):
+            changes.append(lc)
         if len(frames) < keep_frames:
             frames[trip] = sf
-    ann = pd.concat(out, ignore_index=True) if out else pd.DataFrame(columns=["trip", "event", "t0", "t_end"])
-    return ann, frames
+    skipped_df = pd.DataFrame(skipped, columns=list(SKIPPED_COLUMNS))
+    if by_trip and len(skipped) == len(by_trip):
+        raise DetectionError(f"{log_dir}: no trip could be used ({len(skipped)} failed): "
+                             + "; ".join(f"{s['trip']} ({Path(s['file']).name}): {s['reason']}" for s in skipped),
+                             skipped_df)
+    ann = pd.concat(out, ignore_index=True) if out else pd.DataFrame(columns=list(EVENT_COLUMNS))
+    lcs = pd.concat(changes, ignore_index=True) if changes else pd.DataFrame(columns=list(LANE_CHANGE_COLUMNS))
+    return FolderDetection(ann, lcs, skipped_df, n_trips=len(out), ignored=ignored, frames=frames)
+
+
+def detect_folder(log_dir: str | Path, detector: Any, channel_map: Any = None, build: Any = None,
+                  progress: bool = True, trips: list[str] | None = None, keep_frames: int = 0,
+                  ignore: Sequence[str] = DEFAULT_IGNORE) -> tuple[pd.DataFrame, dict]:
+    """:func:`detect_logs`, returning only the annotations and the kept frames (same arguments)."""
+    res = detect_logs(log_dir, detector, channel_map, build=build, progress=progress, trips=trips,
+                      keep_frames=keep_frames, ignore=ignore)
+    return res.annotations, res.frames
+
+
+def _instantiate(node: Any, key: str) -> Any:
+    """``instantiate(node)``; a bad value is an error naming the config group."""
+    try:
+        return instantiate(node)
+    except InstantiationException as err:
+        cause = err.__cause__
+        raise ValueError(f"config group {key!r} could not be built: {cause or err}") from err
+
+
+def _ignore_patterns(cfg: DictConfig) -> list[str]:
+    """``detect_ignore`` of the root config (a list of file-name patterns); the default if absent."""
+    v = cfg.get("detect_ignore", list(DEFAULT_IGNORE))
+    if v is None:
+        return []
+    if not isinstance(v, (list, tuple, ListConfig)) or not all(isinstance(x, str) for x in v):
+        raise ValueError(f"config key 'detect_ignore': expected a list of file-name patterns "
+                         f"(e.g. [\"*.tmp\", notes.csv]), got {v!r}")
+    return [str(x) for x in v]
 
 
 def _figure(sf: object, det: pd.DataFrame, truth: pd.DataFrame | None, path: Path) -> Path:
@@ -69,7 +241,9 @@ def run_detection(cfg: DictConfig, run_dir: Path) -> dict[str, float]:
     from copacc.detect.evaluate import match_events
     from copacc.run.data import build_twin_config
 
-    detector = instantiate(cfg.detector)
+    detector = _instantiate(cfg.detector, "detector")
+    build = _instantiate(cfg.build, "build")
+    ignore = _ignore_patterns(cfg)
     ds = None
     if cfg.logs is None:
         ds, _ = cached_dataset(build_twin_config(cfg), int(cfg.seed), Path(cfg.cache_dir), n_jobs=int(cfg.n_jobs),
@@ -81,19 +255,33 @@ def run_detection(cfg: DictConfig, run_dir: Path) -> dict[str, float]:
         cmap = load_channel_map(cfg.channels) if cfg.channels else None
         out = Path(cfg.detect_out) if cfg.detect_out else logs.parent / "detected"
     t = time.perf_counter()
-    det, frames = detect_folder(logs, detector, cmap, progress=bool(cfg.progress), keep_frames=int(cfg.n_figures))
+    try:
+        res = detect_logs(logs, detector, cmap, build=build, progress=bool(cfg.progress),
+                          keep_frames=int(cfg.n_figures), ignore=ignore)
+    except DetectionError as err:
+        if len(err.skipped):                      # every trip failed: the reasons are in the file too
+            out.mkdir(parents=True, exist_ok=True)
+            err.skipped.to_csv(out / "detect_skipped.csv", index=False)
+        raise
+    det, frames = res.annotations, res.frames
     wall = time.perf_counter() - t
     out.mkdir(parents=True, exist_ok=True)
     det.to_csv(out / "annotations.csv", index=False)
-    _log.info("detected %d overtake(s) in %d trip(s) in %.1f s -> %s", len(det), det["trip"].nunique(), wall,
-              out / "annotations.csv")
+    res.lane_changes.to_csv(out / "lane_changes.csv", index=False)
+    res.skipped.to_csv(out / "detect_skipped.csv", index=False)
+    _log.info("detected %d overtake(s) from %d lane change(s) in %d trip(s) (%d skipped) in %.1f s -> %s",
+              len(det), len(res.lane_changes), res.n_trips, len(res.skipped), wall, out / "annotations.csv")
+    if len(res.skipped):
+        _log.warning("%d trip(s) skipped, listed in %s", len(res.skipped), out / "detect_skipped.csv")
     truth = None
     if ds is not None:
         truth = ds.events.rename(columns={"t0_s": "t0", "t_end_s": "t_end"})[["trip", "event", "t0", "t_end"]]
     for trip in sorted(frames)[: int(cfg.n_figures)]:
         _figure(frames[trip], det[det["trip"] == trip], None if truth is None else truth[truth["trip"] == trip],
                 run_dir / f"detections_{trip}.png")
-    metrics: dict[str, float] = {"detect/all/wall_s": wall, "detect/all/n_detected": float(len(det))}
+    metrics: dict[str, float] = {"detect/all/wall_s": wall, "detect/all/n_detected": float(len(det)),
+                                 "detect/all/n_lane_changes": float(len(res.lane_changes)),
+                                 "detect/all/n_skipped_trips": float(len(res.skipped))}
     if truth is not None:
         s = match_events(det, truth)
         metrics.update({f"detect/all/{k}": float(v) for k, v in s.items() if k != "matches"})
@@ -109,6 +297,7 @@ def run_detection(cfg: DictConfig, run_dir: Path) -> dict[str, float]:
         for p in sorted(run_dir.glob("detections_*.png")):
             tracking.log_figure(p)
         tracking.log_table(det, "detected_annotations")
+        tracking.log_table(res.lane_changes, "detected_lane_changes")
     from rich.console import Console
     Console().print({k: round(v, 4) for k, v in metrics.items()})
     return metrics

@@ -1,4 +1,5 @@
-"""The detection app on a small twin: annotations written, figure drawn, scores logged to MLflow."""
+"""The detection app on a small twin: annotations, lane changes and skipped trips written, figure drawn,
+scores logged to MLflow."""
 
 from __future__ import annotations
 
@@ -23,5 +24,11 @@ def test_detect_app_writes_annotations_and_scores(tmp_path: Path) -> None:
     ann = pd.read_csv(tmp_path / "det" / "annotations.csv")
     assert list(ann.columns[:4]) == ["trip", "event", "t0", "t_end"] and len(ann) >= 10   # 12 overtakes simulated
     assert "vs ground truth: precision" in r.stdout + r.stderr
+    # every lane change found, the events' ones marked; no trip skipped
+    lc = pd.read_csv(tmp_path / "det" / "lane_changes.csv")
+    assert list(lc.columns) == ["trip", "change", "t_start", "t_end", "duration_s", "direction", "shift_m",
+                                "used_in_event", "role", "rejected"]
+    assert (lc["role"] == "out").sum() == len(ann) and len(lc) >= 2 * (ann["t_end_rule"] == "return").sum()
+    assert pd.read_csv(tmp_path / "det" / "detect_skipped.csv").empty
     assert len(list((tmp_path / "run").glob("detections_*.png"))) == 1
     assert (tmp_path / "mlruns" / "mlflow.db").is_file()

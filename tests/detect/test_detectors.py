@@ -10,41 +10,7 @@ import pytest
 
 from copacc.data.events import read_annotations
 from copacc.detect import DetectorError, KinematicDetector, LaneDetector, match_events
-
-W = 3.5
-
-
-def _q(s: np.ndarray) -> np.ndarray:
-    s = np.clip(s, 0, 1)
-    return s ** 3 * (10 - 15 * s + 6 * s ** 2)
-
-
-def frame(passes: list[tuple[float, float]], duration: float = 120.0, lc_s: float = 5.0, target: bool = True,
-          dropout: tuple[float, float] | None = None, rate: float = 50.0) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Ego at 30 m/s; for each (t0, t_end) a quintic lane change left at t0 and back at t_end."""
-    t = np.arange(0, duration, 1 / rate)
-    y = np.zeros_like(t)
-    for a, b in passes:
-        y += W * (_q((t - a) / lc_s) - _q((t - b) / lc_s))
-    v = np.full_like(t, 30.0)
-    ay = np.gradient(np.gradient(y, t), t)
-    lane = np.floor((y + W / 2) / W)
-    tv = np.zeros_like(t)
-    dist = np.full_like(t, np.nan)
-    if target:
-        for a, _ in passes:                      # a slower car ahead before each pass, lost when leaving the lane
-            m = (t > a - 15) & (t < a) | ((t >= a) & (y < 1.2) & (t < a + lc_s))
-            tv[m] = 1
-            dist[m] = 40 + 2.0 * (a - t[m]).clip(0)
-    data = {"speed": v, "lane_id": lane, "lane_offset": y - lane * W, "yaw_rate": ay / v,
-            "target_valid": tv, "target_distance": dist,
-            "turn_signal": np.where(np.any([(t > a - 1.5) & (t < a + lc_s) for a, _ in passes], axis=0), 1.0, 0.0)
-            if passes else np.zeros_like(t)}
-    if dropout is not None:
-        m = (t >= dropout[0]) & (t < dropout[1])
-        data["lane_id"][m] = np.nan
-        data["lane_offset"][m] = np.nan
-    return t, data
+from tests.detect.signals import frame
 
 
 @pytest.mark.parametrize("det, tol", [(LaneDetector(), 0.1), (KinematicDetector(), 0.3)], ids=["lane", "kinematic"])
@@ -116,11 +82,18 @@ def test_detectors_on_the_default_twin(default_ds, tmp_path: Path) -> None:
     lane, _ = detect_folder(default_ds.root / "logs", LaneDetector(), progress=False)
     s = match_events(lane, truth)
     # curved roads and non-overtake lane changes (issue 18): precision is no longer free
-    assert s["precision"] >= 0.95 and s["recall"] >= 0.95       # measured 0.996 / 0.991
-    assert s["t0_mae_s"] < 0.6 and s["t_end_mae_s"] < 0.6        # measured 0.19 / 0.22 s
+    assert s["precision"] >= 0.95 and s["recall"] >= 0.95       # measured 0.996 / 0.996 (0.991 before issue 12)
+    assert s["t0_mae_s"] < 0.6 and s["t_end_mae_s"] < 0.6        # measured 0.19 / 0.36 s
+    # issue 12: 221 events end at the return (the same as before), 2 at the pass: one whose return is not
+    # found, one whose return's fitted duration (15.4 s) is above max_change_s
+    assert (lane["t_end_rule"] == "return").sum() >= 215 and (lane["t_end_rule"] == "pass").sum() <= 5
     kin, _ = detect_folder(default_ds.root / "logs", KinematicDetector(), progress=False)
     s = match_events(kin, truth)
-    assert s["precision"] >= 0.95 and s["recall"] >= 0.85        # measured 1.000 / 0.901
+    assert s["precision"] >= 0.95 and s["recall"] >= 0.93        # measured 0.995 / 0.969 (1.000 / 0.901 before
+    assert s["t0_mae_s"] < 0.6 and s["t_end_mae_s"] < 1.2        # issue 12); 0.28 / 0.63 s (0.27 / 0.33 s)
+    # 206 return events and 11 pass events: the no-return rule alone leaves every return event as it was;
+    # the fitted-duration range changes 7 return pairings (1 lost: an 18.7 s fitted change out; 6 found, 1 false)
+    assert set(kin["t_end_rule"]) == {"return", "pass"}
     # detector output is an annotation file the EventSet build accepts
     lane.to_csv(tmp_path / "annotations.csv", index=False)
     ann = read_annotations(tmp_path / "annotations.csv")
@@ -142,11 +115,13 @@ def test_curves_are_not_lane_changes_for_the_kinematic_detector() -> None:
     det = KinematicDetector(use_map_curvature=False)
     assert det.detect(t, d).empty and len(det.changes_) == 0
     # the settings before issue 18 (120 s moving-average heading high-pass, no curvature removal) see
-    # lane changes in the curves
+    # lane changes in the curves, with fitted durations of 18-19 s: now rejected (above max_change_s)
     old = KinematicDetector(max_change_s=10.0, highpass_s=120.0, heading_filter="mean", curvature_window_s=0.0,
                             use_map_curvature=False)
-    old.detect(t, d)
-    assert len(old.changes_) >= 2
+    assert old.detect(t, d).empty and len(old.changes_) == 0
+    lc = old.lane_changes_
+    assert len(lc) >= 2 and (lc["duration_s"] > 17.0).all()                # measured 17.99 ... 19.00 s
+    assert lc["rejected"].str.contains("> max_change_s = 10 s").all()
 
 
 @pytest.mark.parametrize("with_map", [False, True], ids=["median", "map"])
