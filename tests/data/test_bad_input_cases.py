@@ -404,3 +404,17 @@ def test_page_checksums_catch_a_zeroed_block_that_would_decode_silently(tmp_path
     assert pq.read_table(tmp_path / "car2.parquet").num_rows == len(df)        # without verification: silent
     with pytest.raises(LogReadError, match=r"car2.parquet: not a readable Parquet file.*(?i:checksum|crc)"):
         read_table(tmp_path / "car2.parquet", _map())
+
+
+def test_lane_sentinel_is_masked_or_counted_outside_the_enumeration(tmp_path: Path) -> None:
+    t = np.arange(0, 10, 0.05)
+    lane = np.where((t > 4) & (t < 5), -9, 1)                                 # the camera's "no lane"
+    pd.DataFrame({"t": t, "Lane": lane, "v": 30 + 0 * t}).to_csv(tmp_path / "l.csv", index=False)
+    plain = ChannelMap("cam", {"lane_id": {"source": "Lane", "unit": "-"}, "speed": {"source": "v", "unit": "m/s"}})
+    sf = synchronise(read_table(tmp_path / "l.csv", plain), 20.0)
+    assert any("lane_id: 19 sample(s) with value(s) [-9.0] outside the enumeration" in f for f in sf.fixes)
+    assert np.nanmin(sf.data["lane_id"]) == 1 and any(g.channel == "lane_id" for g in sf.gaps)   # a gap, not lane -9
+    masked = ChannelMap("cam", {"lane_id": {"source": "Lane", "unit": "-", "invalid": -9},
+                                "speed": {"source": "v", "unit": "m/s"}})
+    sf = synchronise(read_table(tmp_path / "l.csv", masked), 20.0)
+    assert np.nanmin(sf.data["lane_id"]) == 1 and any("19 NaN/inf value(s) read as missing" in f for f in sf.fixes)
