@@ -24,7 +24,6 @@ from __future__ import annotations
 import contextlib
 import inspect
 import logging
-import re
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -55,12 +54,10 @@ def default_storage_url() -> str:
 
 
 def safe_url(url: str) -> str:
-    """``url`` with its password masked, for display."""
-    try:
-        from sqlalchemy.engine import make_url
-        return make_url(url).render_as_string(hide_password=True)
-    except Exception:  # noqa: BLE001 - only for display
-        return re.sub(r"//([^:/@]+):[^@]*@", r"//\1:***@", url)
+    """``url`` with its password (and query-string secrets) masked, for display: the one masking rule of
+    :func:`copacc.tracking.secrets.mask_credentials`."""
+    from copacc.tracking.secrets import mask_credentials
+    return mask_credentials(url)
 
 
 class StaleTrialCallback:
