@@ -44,4 +44,5 @@ def test_app_builds_from_user_logs_with_a_channel_map(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     assert "kept 1 event(s), skipped 1" in r.stdout + r.stderr
     assert "skipped trip car1 event 2" in r.stdout + r.stderr and "outside the log span" in r.stdout + r.stderr
-    assert (tmp_path / "eventset" / "eventset.json").is_file()
+    out = list(tmp_path.glob("eventset-logs-*"))             # keyed by the inputs: drivers never share it
+    assert len(out) == 1 and (out[0] / "eventset.json").is_file()
