@@ -9,11 +9,13 @@ import sys
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from tests.conftest import ROOT
 from tests.helpers import SMALL
 
 
+@pytest.mark.slow  # simulates the twin and detects: the slow suite
 def test_detect_app_writes_annotations_and_scores(tmp_path: Path) -> None:
     env = {**os.environ, "COPACC_MLRUNS": str(tmp_path / "mlruns"), "COLUMNS": "160"}
     small = [s.replace("n_events=2", "n_events=4") for s in SMALL]

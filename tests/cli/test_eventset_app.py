@@ -6,6 +6,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from tests.conftest import ROOT
 from tests.helpers import SMALL
 
@@ -16,6 +18,7 @@ def _app(tmp: Path, *args: str) -> subprocess.CompletedProcess:
                           timeout=300, env={**__import__("os").environ, "COLUMNS": "120"})
 
 
+@pytest.mark.slow  # simulates and builds the twin twice: the slow suite
 def test_main_job_builds_the_eventset_of_the_twin(tmp_path: Path) -> None:
     r = _app(tmp_path, *SMALL)
     assert r.returncode == 0, r.stderr

@@ -50,6 +50,10 @@ def _artifact(tmp, run_id: str, path: str) -> Path:
 SWEEP = ("experiment=baseline/mean,baseline/ridge", "protocol=cv", "protocol.n_folds=3", "protocol.n_repeats=1,0")
 
 
+#: two real sweeps in a module fixture (~6 min of worker time): the slow suite
+pytestmark = pytest.mark.slow
+
+
 @pytest.fixture(scope="module")
 def two_sweeps(tmp_path_factory):
     """The same sweep twice, each with two valid and two invalid (n_repeats=0) configurations; the
@@ -144,7 +148,6 @@ def test_the_leaderboard_command_reads_the_store_and_lists_what_did_not_finish(t
     assert "test/override/mse" in bad.stderr                        # the available metrics are listed
 
 
-@pytest.mark.slow
 def test_model_sweep_with_the_joblib_launcher(tmp_path, monkeypatch) -> None:
     """The issue's sweep, small: model=hybrid,gpr,gmr,mlp,knn seed=0,1 on 2 processes."""
     r = _sweep(tmp_path, "model=hybrid,gpr,gmr,mlp,knn", "seed=0,1", "hydra/launcher=joblib",

@@ -26,6 +26,7 @@ def train_run(tmp_path_factory):
     return tmp, r
 
 
+@pytest.mark.slow  # a full paper run (~4 min): the slow suite
 def test_run_prints_the_paper_comparison(train_run) -> None:
     _, r = train_run
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
@@ -34,6 +35,7 @@ def test_run_prints_the_paper_comparison(train_run) -> None:
     assert "89.29%" in out and "mlflow ui --backend-store-uri sqlite:///" in out and "in experiment 'paper'" in out
 
 
+@pytest.mark.slow  # a full paper run (~4 min): the slow suite
 def test_mlflow_run_holds_everything(train_run, monkeypatch) -> None:
     tmp, r = train_run
     assert r.returncode == 0

@@ -22,6 +22,7 @@ def _app(tmp: Path, *args: str) -> subprocess.CompletedProcess:
                           cwd=ROOT, capture_output=True, text=True, env=env, timeout=300)
 
 
+@pytest.mark.slow  # simulates the default twin: the slow suite
 def test_app_simulates_prints_summary_and_writes_figure(tmp_path: Path) -> None:
     r = _app(tmp_path, *SMALL, "seed=3", "twin.driver.desired_speed_offset_kmh=15")
     assert r.returncode == 0, r.stderr
@@ -36,6 +37,7 @@ def test_app_simulates_prints_summary_and_writes_figure(tmp_path: Path) -> None:
     assert "reused cached data set" in r2.stderr + r2.stdout
 
 
+@pytest.mark.slow  # simulates the default twin: the slow suite
 def test_multirun_over_seeds(tmp_path: Path) -> None:
     r = _app(tmp_path, "--multirun", *SMALL, "seed=0,1")
     assert r.returncode == 0, r.stderr
@@ -57,6 +59,7 @@ def test_impossible_config_stops_before_simulating(tmp_path: Path, override: str
     assert not (tmp_path / "cache").exists()
 
 
+@pytest.mark.slow  # simulates the default twin: the slow suite
 def test_app_prints_the_realism_report(tmp_path: Path) -> None:
     import pandas as pd
     import yaml

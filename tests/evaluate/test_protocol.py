@@ -112,6 +112,7 @@ def test_protocol_bad_input(default_es) -> None:
         run_protocol(es, model3, ProtocolConfig(n_folds=40), seed=0)
 
 
+@pytest.mark.slow  # 15 fits: the slow suite
 def test_cv_protocol_tests_every_event_once_per_repeat_and_logs_their_mean(default_es) -> None:
     es, _ = default_es
     model, _ = _paper(["model/decoder=none"])

@@ -50,6 +50,7 @@ def peaks(default_es):
     return out
 
 
+@pytest.mark.slow  # minutes of fitting: the slow suite
 def test_regression_to_the_mean_is_measurable(peaks) -> None:
     """End-to-end regressors shrink the spread of the peaks towards the mean; the hybrid, predicting
     with its classifier's labels (not oracle ones), keeps it, and its distribution of peaks is the
@@ -96,6 +97,7 @@ def test_cluster_scope_all_is_ignored_with_a_warning_for_end_to_end_models(defau
     assert "no effect" in caplog.text and "test/all/mse" in res.metrics
 
 
+@pytest.mark.slow  # minutes of fitting: the slow suite
 def test_raw_signal_classifier_gets_the_windows_through_the_protocol(default_es) -> None:
     from copacc.zoo.base import PackedInputs, pack_inputs
     model, pcfg = _build(["experiment=classifier/minirocket", "model/decoder=none", "model/k_selection=fixed",
@@ -114,6 +116,7 @@ def test_raw_signal_classifier_gets_the_windows_through_the_protocol(default_es)
         res.model.predict(te.contexts)
 
 
+@pytest.mark.slow  # minutes of fitting: the slow suite
 def test_bic_selection_logs_bic_not_silhouette(default_es) -> None:
     # k_max 5: on the default twin BIC's k_max 8 picks K = 8 and a 3-event cluster, which the 5-fold CV refuses
     model, pcfg = _build(["experiment=ablation/bic", "model/decoder=none", "model.k_selection.k_max=5"])

@@ -28,6 +28,7 @@ def _run(policy=None):
     return cfg, simulate_batch(enc, cfg, cfg.driver, np.arange(6), policy=policy)
 
 
+@pytest.mark.slow  # simulates with a policy: the slow suite
 def test_reference_policy_drives_the_acc_over_the_passing_phase() -> None:
     cfg, base = _run()
     pol = ConstantPolicy()

@@ -28,6 +28,7 @@ def test_same_seed_gives_byte_identical_files(tmp_path: Path) -> None:
     assert a.fingerprint == b.fingerprint
 
 
+@pytest.mark.slow  # several simulations: the slow suite
 def test_different_seeds_differ(tmp_path: Path) -> None:
     cfg = small_config(3, formats=("parquet",))
     a = simulate_dataset(cfg, 1, tmp_path / "a", progress=False)
@@ -38,6 +39,7 @@ def test_different_seeds_differ(tmp_path: Path) -> None:
     assert not np.allclose(a.events["t0_s"], b.events["t0_s"])
 
 
+@pytest.mark.slow  # several simulations: the slow suite
 def test_batch_size_and_workers_do_not_change_the_result(tmp_path: Path) -> None:
     cfg = small_config(4, formats=("parquet",))
     small_batches = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, batch_episodes=5))
@@ -57,6 +59,7 @@ def test_cache_is_reused_and_keyed_by_config(tmp_path: Path) -> None:
     assert not reused_c and c.root != a.root
 
 
+@pytest.mark.slow  # several simulations: the slow suite
 def test_fleet_of_drivers(tmp_path: Path) -> None:
     cfg = small_config(3, formats=("parquet",), n_drivers=3)
     ds = simulate_dataset(cfg, 0, tmp_path, progress=False)
