@@ -461,8 +461,12 @@ class KinematicDetector(_BaseDetector):
         self.curvature_window_s = curvature_window_s
         self.use_map_curvature = use_map_curvature
         self.heading_filter = heading_filter
-        if heading_filter not in ("median", "mean"):
-            raise ValueError(f"KinematicDetector: heading_filter={heading_filter!r}, expected 'median' or 'mean'")
+
+    def _check(self, data: dict[str, np.ndarray], source: str) -> None:
+        if self.heading_filter not in ("median", "mean"):     # checked when used: __init__ only stores
+            raise DetectorError(f"KinematicDetector: heading_filter = {self.heading_filter!r} is invalid: "
+                                f"expected 'median' or 'mean' (detector.heading_filter)")
+        super()._check(data, source)
 
     def required_channels(self) -> tuple[str, ...]:
         return ("speed", "yaw_rate", "target_valid", "target_distance")

@@ -146,3 +146,11 @@ def test_min_change_s_must_be_below_max_change_s() -> None:
     t, d = frame([(30.0, 50.0)])
     with pytest.raises(DetectorError, match=r"min_change_s = 15.0 must be below max_change_s = 14.0"):
         KinematicDetector(min_change_s=15.0).detect(t, d)
+
+
+def test_a_bad_heading_filter_is_stored_and_refused_when_detecting() -> None:
+    det = KinematicDetector(heading_filter="wiggle")                 # __init__ only stores its arguments
+    assert det.heading_filter == "wiggle"
+    t = np.arange(0, 10, 0.02)
+    with pytest.raises(DetectorError, match=r"heading_filter = 'wiggle' is invalid.*detector.heading_filter"):
+        det.detect(t, {c: np.zeros_like(t) for c in det.required_channels()}, trip="x")
