@@ -31,11 +31,9 @@ import numpy as np
 import pandas as pd
 
 from copacc.data.events import (
-    AnnotationError,
     EventConfig,
     ModeUndecidable,
     check_annotations,
-    check_trip_name,
     classify_mode,
     read_annotations,
     read_trips,
@@ -136,7 +134,6 @@ class NoLogError(FileNotFoundError):
 
 
 def _find_log(log_dir: Path, trip: str) -> Path:
-    check_trip_name(trip, f"{log_dir}")          # a plain name: the log is an entry of the folder (may be a link)
     for suf in _LOG_SUFFIXES:
         p = log_dir / f"{trip}{suf}"
         if p.is_file():
@@ -249,8 +246,6 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
             trip_type = str(ti.trip_type) if ti is not None else cfg.default_trip_type
             driver = str(ti.driver) if ti is not None and hasattr(ti, "driver") else "unknown"
             r, s = events_from_frame(sf, g, trip_type, driver, cfg)
-        except AnnotationError:
-            raise
         except (ValueError, OSError) as err:      # the trip's log: missing, unreadable, wrong channels, time scale
             failed.append(err)
             why = f"log not usable: {err}"

@@ -94,7 +94,7 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
     ann = Path(cfg.annotations) if cfg.annotations else logs.parent / "annotations.csv"
     trips = Path(cfg.trips) if cfg.trips else None
     cmap = load_channel_map(cfg.channels) if cfg.channels else None
-    key = logs_key(cfg, bcfg)
+    key = logs_key(cfg, bcfg, cmap)
     out = Path(cfg.eventset_out) if cfg.eventset_out else logs.parent / f"eventset-{logs.name}-{key}"
     from copacc.locks import file_lock
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -112,11 +112,12 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
     return es, None, out
 
 
-def logs_key(cfg: DictConfig, bcfg: Any) -> str:
+def logs_key(cfg: DictConfig, bcfg: Any, cmap: Any = None) -> str:
     """Digest of what an EventSet of your logs depends on: every log file (name, size, modification
     time), the annotations, trips and channel-map files (content), the build config and the builder's code.
 
     Two folders of logs, or the same folder after a log changed, never share an EventSet folder.
+    ``cmap`` is the channel map already loaded from ``cfg.channels`` (None without one).
     """
     logs = Path(cfg.logs)
     files = sorted((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in logs.iterdir() if p.is_file())
@@ -126,8 +127,6 @@ def logs_key(cfg: DictConfig, bcfg: Any) -> str:
             return None
         q = Path(p)
         return hashlib.sha256(q.read_bytes()).hexdigest() if q.is_file() else str(p)
-    from copacc.data.ingest.channel_map import load_channel_map
-    cmap = load_channel_map(cfg.channels) if cfg.channels else None
     blob = json.dumps({"logs": str(logs.resolve()), "files": files,
                        "annotations": content(cfg.annotations or logs.parent / "annotations.csv"),
                        "trips": content(cfg.trips), "channels": None if cmap is None else repr(sorted(cmap.channels.items())),
