@@ -44,6 +44,9 @@ twin:
     reacc_accel_max_mps2: 0.6       # ... then gentle re-acceleration
     reacc_jerk_max_mps3: 1.0
     response_delay_s: 1.0           # dead time of the following law (OpenACC response times 0.8-1.1 s)
+    reference_accel_min_mps2: 0.0   # closed loop: a reference profile is clipped to [this, ISO 2.0 m/s^2] ...
+    reference_speed_margin_kmh: 10.0  # ... never drives above the set speed + this ...
+    reference_max_duration_s: 120.0   # ... and is refused when longer (or non-finite, or of the wrong shape)
   driver:                           # the personal driver
     desired_speed_offset_kmh: -5.0  # desired speed = section speed limit + this
     follow_time_gap_s: 1.4          # median time gap of manual car following (IIDM, Treiber & Kesting 2013)

@@ -94,6 +94,9 @@ class AccConfig:
     reacc_accel_max_mps2: float = ranged(0.6, 0.05, 2.5, "m/s^2")
     reacc_jerk_max_mps3: float = ranged(1.0, 0.1, 5.0, "m/s^3")
     response_delay_s: float = ranged(1.0, 0, 3.0, "s")         #: dead time between the radar's measurement and the following law
+    reference_accel_min_mps2: float = ranged(0.0, -1.5, 1.0, "m/s^2")   #: a reference policy's profile is clipped below at this ...
+    reference_speed_margin_kmh: float = ranged(10.0, 0, 30, "km/h")    #: ... and never drives above the set speed + this
+    reference_max_duration_s: float = ranged(120.0, 1, 600, "s")       #: a reference longer than this is refused
 
     def validate(self, p: str) -> None:
         check_declared(self, p)      # the ranges declared with the fields

@@ -7,7 +7,8 @@ Output folder layout::
     annotations.csv          trip, event, t0, t_end  (as a human annotator makes them: jittered)
     logs/<trip>.parquet      multi-rate logged channels, grouped layout (see copacc.data.twin.logger)
     logs/<trip>.mf4          the same as MDF4 (when "mdf4" is in logger.formats)
-    truth/events.parquet     per-event ground truth: true t0/t_end, intent, desired profile, override
+    truth/events.parquet     per-event ground truth: true t0/t_end, intent, desired profile, override,
+                             the encounter it came from (``episode``, see :func:`trip_encounters`)
     truth/manoeuvres.parquet the lateral manoeuvres that are not overtakes (courtesy lane changes, drifts)
     truth/drivers.json       each driver's personal parameters
     truth/<trip>_state.parquet  noise-free 100 Hz state (when logger.write_truth_state)
@@ -52,7 +53,7 @@ from copacc.data.twin.trip import TRIP_STATE_CHANNELS, assemble_trip
 from copacc.locks import file_lock
 
 __all__ = ["TwinDataset", "TwinSimulationError", "simulate_dataset", "cached_dataset", "config_key",
-           "load_dataset"]
+           "load_dataset", "trip_encounters", "chosen_episodes"]
 
 _log = logging.getLogger(__name__)
 FORMAT_VERSION = 1
@@ -120,7 +121,7 @@ def _simulate_unit(cfg: TwinConfig, seed: int, drivers: list[tuple[int, DriverCo
     jobs = []
     first = 0
     for _j, d_idx, t_idx, name, trip, n_sim, _ in owners:
-        chosen = []
+        chosen, positions = [], []
         discarded = 0
         for i in range(first, first + n_sim):
             if len(chosen) == trip.n_events:
@@ -128,6 +129,7 @@ def _simulate_unit(cfg: TwinConfig, seed: int, drivers: list[tuple[int, DriverCo
             res, col = locate(i)
             if res.complete[col]:
                 chosen.append((res, col))
+                positions.append(i - first)
             else:
                 discarded += 1
         trip_id = f"d{d_idx:03d}_{name}"
@@ -139,12 +141,40 @@ def _simulate_unit(cfg: TwinConfig, seed: int, drivers: list[tuple[int, DriverCo
         if discarded:
             _log.warning("trip %s: %d encounter(s) did not complete an overtake within %.0f s and were replaced",
                          trip_id, discarded, cfg.sim.max_episode_s)
-        jobs.append((cfg, seed, d_idx, t_idx, trip_id, trip, chosen, discarded, out_dir))
+        jobs.append((cfg, seed, d_idx, t_idx, trip_id, trip, chosen, positions, discarded, out_dir))
         first += n_sim
     # writing is mostly compression in pyarrow/zlib, which releases the GIL: two threads overlap it
     from concurrent.futures import ThreadPoolExecutor
     with ThreadPoolExecutor(max_workers=2) as pool:
         return list(pool.map(lambda job: _write_trip(*job), jobs))
+
+
+def trip_encounters(cfg: TwinConfig, seed: int, trip: str, driver: int = 0) -> tuple[Any, DriverConfig, np.ndarray]:
+    """The encounters a data set of (``cfg``, ``seed``) simulated for one trip of one driver, exactly.
+
+    Returns the encounters (``n_sim`` of them: the trip's events plus the oversampled spares, in
+    trip order), the driver's parameters and the per-encounter seeds. Simulating them
+    with :func:`~copacc.data.twin.simulate.simulate_batch` reproduces the data set's episodes (every
+    random draw is keyed by (seed, driver, trip, episode)); :func:`chosen_episodes` says which of them
+    are the trip's events (the truth's ``episode`` column: the same positions). The closed loop
+    re-runs them with another ACC.
+    """
+    names = list(cfg.trips)
+    if trip not in names:
+        raise ValueError(f"trip {trip!r} is not in the twin config (twin.trips has {names})")
+    fleet = sample_fleet(cfg, np.random.default_rng([seed, 99991]))
+    if not 0 <= driver < len(fleet):
+        raise ValueError(f"driver {driver} is not in the fleet of {len(fleet)} driver(s)")
+    t_idx, tc = names.index(trip), cfg.trips[trip]
+    n_sim = int(math.ceil(tc.n_events * (1 + cfg.sim.oversample))) + 2
+    enc = sample_encounters(np.full(n_sim, TRIP_CODES[tc.type]), cfg, fleet[driver],
+                            np.random.default_rng([seed, driver, t_idx, 0]))
+    return enc, fleet[driver], _episode_seeds(seed, driver, t_idx, n_sim)
+
+
+def chosen_episodes(complete: np.ndarray, n_events: int) -> np.ndarray:
+    """Positions of the encounters that became a trip's events: the first ``n_events`` complete ones."""
+    return np.flatnonzero(np.asarray(complete, bool))[:n_events]
 
 
 def _slice_param(v: Any, sl: slice) -> Any:
@@ -156,8 +186,9 @@ def _slice_param(v: Any, sl: slice) -> Any:
 
 
 def _write_trip(cfg: TwinConfig, seed: int, d_idx: int, t_idx: int, trip_id: str, trip: TripConfig,
-                chosen: list[tuple[Any, int]], discarded: int, out_dir: Path) -> dict[str, Any]:
-    """Assemble one trip from its encounters, log it and write its files."""
+                chosen: list[tuple[Any, int]], positions: list[int], discarded: int, out_dir: Path) -> dict[str, Any]:
+    """Assemble one trip from its encounters, log it and write its files (``positions``: each event's
+    encounter among the trip's, the ``episode`` column of the truth)."""
     driver_id = f"d{d_idx:03d}"
     tl = assemble_trip(trip_id, driver_id, trip.type, chosen, cfg, cfg.logger.profile_points, (seed, d_idx, t_idx))
     start = _trip_start(cfg.start_time, d_idx, t_idx)
@@ -178,7 +209,7 @@ def _write_trip(cfg: TwinConfig, seed: int, d_idx: int, t_idx: int, trip_id: str
     t0a = np.round(ev["t0_s"].to_numpy() + rng_ann.normal(0, jit, len(ev)), 2)
     tea = np.round(ev["t_end_s"].to_numpy() + rng_ann.normal(0, jit, len(ev)), 2)
     tea = np.maximum(tea, t0a + 1.0)
-    ev = ev.assign(t0_annotated_s=t0a, t_end_annotated_s=tea)
+    ev = ev.assign(t0_annotated_s=t0a, t_end_annotated_s=tea, episode=np.asarray(positions, np.int64))
     return {"events": ev, "files": files, "manoeuvres": tl.manoeuvres,
             "trip": {"trip": trip_id, "driver": driver_id, "trip_type": trip.type, "start_time": start,
                      "duration_s": round(float(tl.t_s[-1]), 3), "n_events": len(ev),

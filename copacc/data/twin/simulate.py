@@ -106,6 +106,10 @@ class BatchResult:
     blocked_s: np.ndarray
     speed_t0_mps: np.ndarray
     gap_t0_m: np.ndarray
+    #: what the ACC made of each episode's reference policy output (:data:`copacc.data.twin.acc.REF_STATUS`
+    #: codes; all 0 without a policy) and why a refused one was refused ("" otherwise), both (n,)
+    reference_status: np.ndarray | None = None
+    reference_reasons: np.ndarray | None = None
 
     def _derive(self, rows: slice, cols: np.ndarray | slice) -> dict[str, np.ndarray]:
         rec = {ch: arr[rows, cols] for ch, arr in self.rec.items()}
@@ -174,7 +178,9 @@ def _wander(amp_m: np.ndarray, om: np.ndarray, ph: np.ndarray, gain: np.ndarray,
 
 
 def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverParams, seeds: np.ndarray,
-                   policy: AccReferencePolicy | None = None) -> BatchResult:
+                   policy: AccReferencePolicy | None = None, policy_mask: np.ndarray | None = None,
+                   reference_time_gap_s: np.ndarray | None = None,
+                   reference_keep_cruise: np.ndarray | None = None) -> BatchResult:
     """Simulate a batch of encounters of one driver.
 
     Parameters
@@ -189,6 +195,14 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
         One seed per episode for its per-step noise (lead speed, pedal modulation, wander).
     policy : AccReferencePolicy, optional
         Acceleration-reference hook for the ACC; off by default.
+    policy_mask : (n,) bool, optional
+        The episodes whose overtakes ask the policy (default: every ACC episode); the others keep
+        the generic ACC.
+    reference_time_gap_s : (n,) float, optional
+        Overtaking assist: while an episode's reference is on, only collision avoidance inside this
+        time gap (s) holds the ACC back (NaN: the usual following law).
+    reference_keep_cruise : (n,) bool, optional
+        Episodes whose reference only opens the assist window (the generic cruise law is kept).
     """
     enc = dataclasses.replace(enc, lane_change_s=enc.lane_change_s.copy())   # shortened at t0 when close
     n = enc.n
@@ -199,6 +213,9 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
     manual = enc.trip_code == TRIP_CODES["manual"]
     shared = enc.trip_code == TRIP_CODES["shared"]
     acc_on = ~manual
+    policy_on = np.ones(n, bool) if policy_mask is None else np.asarray(policy_mask, bool)
+    if policy_on.shape != (n,):
+        raise ValueError(f"policy_mask must have shape ({n},), got {policy_on.shape}")
 
     # behavioural style: log-normal, weakly correlated with the urgency noise
     rho = d.behaviour_intent_corr
@@ -221,6 +238,10 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
     pt.reset(v, a, enc.grade_rad)
     acc = Acc(ac, n)
     acc.reset(np.zeros(n))
+    if reference_time_gap_s is not None:
+        acc.ref_time_gap = np.broadcast_to(np.asarray(reference_time_gap_s, float), (n,)).copy()
+    if reference_keep_cruise is not None:
+        acc.ref_keep_cruise = np.broadcast_to(np.asarray(reference_keep_cruise, bool), (n,)).copy()
     xL = enc.gap0_m.copy()
     vL = enc.lead_speed_mps.copy()
     aL = np.zeros(n)
@@ -320,8 +341,9 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
             sustain = np.where(start, profile_sustain(it, d), sustain)
             v_t0 = np.where(start, v, v_t0)
             gap_t0 = np.where(start, gapL, gap_t0)
-            if policy is not None and np.any(start & acc_on):
-                idx = np.flatnonzero(start & acc_on)
+            asks = start & acc_on & policy_on
+            if policy is not None and np.any(asks):
+                idx = np.flatnonzero(asks)
                 now = {"speed": v, "accel_long": a, "lateral_position": y, "target_distance": gapL,
                        "target_rel_speed": vL - v, "target_accel": aL}
                 acc.set_reference(idx, *policy(_policy_context(rec, k, idx, enc, now, dt)), t0=t)
@@ -426,7 +448,8 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
                        intent=intent, urgency=u_t0, context_urgency=u_ctx_t0, amplitude_mps2=amp, peak_time_s=tpk,
                        overridden=overridden & shared, would_override=would,
                        override_start_s=ovr_start, override_end_s=ovr_end, blocked_s=blocked_time * dt,
-                       speed_t0_mps=v_t0, gap_t0_m=gap_t0)
+                       speed_t0_mps=v_t0, gap_t0_m=gap_t0, reference_status=acc.ref_status.copy(),
+                       reference_reasons=acc.ref_reasons.copy())
 
 
 def _safe_accel(gap: np.ndarray, v: np.ndarray, v_ahead: np.ndarray, time_gap_s: float) -> np.ndarray:
@@ -442,7 +465,7 @@ def _policy_context(rec: dict[str, np.ndarray], k: int, idx: np.ndarray, enc: En
     step = int(round(0.02 / dt))
     rows = np.clip(np.arange(k - int(round(5.0 / dt)), k, step), 0, max(k - 1, 0))  # (250,) before t0
     ctx: dict[str, np.ndarray] = {
-        "speed": now["speed"][idx], "target_rel_speed": now["target_rel_speed"][idx],
+        "episode": np.asarray(idx), "speed": now["speed"][idx], "target_rel_speed": now["target_rel_speed"][idx],
         "target_distance": now["target_distance"][idx], "target_accel": now["target_accel"][idx],
         "acc_set_speed": enc.v_set_mps[idx], "speed_limit": enc.speed_limit_mps[idx],
     }

@@ -111,7 +111,11 @@ def _event_row(trip_id: str, driver_id: str, trip_type: str, j: int, res: BatchR
     k0, k1 = int(round(t0 / dt)), int(round(te / dt))
     a_act = ep["accel_long"][k0:k1 + 1].astype(float)
     tau = np.linspace(0.0, 1.0, profile_points)
-    des = np.interp(tau, np.linspace(0.0, 1.0, k1 - k0 + 1), ep["desired_accel"][k0:k1 + 1].astype(float))
+    raw = ep["desired_accel"][k0:k1 + 1].astype(float)
+    ok = np.isfinite(raw)            # the wish is recorded while passing: at t_end itself it is not
+    if ok.any() and not ok.all():
+        raw = np.interp(np.arange(len(raw)), np.flatnonzero(ok), raw[ok])
+    des = np.interp(tau, np.linspace(0.0, 1.0, k1 - k0 + 1), raw)
     mode = {"forced_acc": "forced_acc", "manual": "manual"}.get(
         trip_type, "override" if res.overridden[col] else "accepted_acc")
     return {

@@ -51,6 +51,7 @@ def test_reference_policy_drives_the_acc_over_the_passing_phase() -> None:
         assert jerk.max() <= cfg.acc.jerk_max_mps3 + 1e-3
 
 
-def test_bad_policy_output_is_rejected() -> None:
-    with pytest.raises(ValueError, match="profiles of shape"):
-        _run(lambda ctx: (np.ones((1, 10)), np.ones(1)))
+def test_bad_policy_output_is_refused_and_recorded_not_raised() -> None:
+    _, res = _run(lambda ctx: (np.ones((len(ctx["speed"]) + 1, 10)), np.ones(len(ctx["speed"]) + 1)))   # a row too many
+    assert (res.reference_status == 3).all()
+    assert all("shape" in r for r in res.reference_reasons)
