@@ -26,7 +26,7 @@ import numpy as np
 
 from copacc.data.profiles import descriptors
 
-__all__ = ["mse", "mae", "dtw", "pearson", "profile_metrics", "PROFILE_METRICS"]
+__all__ = ["mse", "mae", "dtw", "dtw_rows", "pearson", "profile_metrics", "PROFILE_METRICS"]
 
 #: per-event metric keys; ``corr`` is Pearson's r (a key whose first letters differ from every other
 #: metric's, so that truncated columns in the MLflow UI stay unambiguous)
@@ -58,6 +58,29 @@ def dtw(a: np.ndarray, b: np.ndarray) -> float:
     return float(D[n, m])
 
 
+def dtw_rows(A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """:func:`dtw` of each row pair of ``A`` ``(N, n)`` and ``B`` ``(N, m)`` -> ``(N,)``, the same values.
+
+    The cumulative cost is filled one anti-diagonal ``i + j = d`` at a time, vectorised over the rows
+    and the diagonal's cells (each cell needs only the two previous diagonals); ``min`` commutes with
+    adding the local cost, so every value equals the row-by-row recursion's exactly.
+    """
+    A, B = np.asarray(A, float), np.asarray(B, float)
+    N, n = A.shape
+    m = B.shape[1]
+    if N == 0:
+        return np.zeros(0)
+    cost = np.abs(A[:, :, None] - B[:, None, :])               # (N, n, m)
+    D = np.full((N, n + 1, m + 1), np.inf)
+    D[:, 0, 0] = 0.0
+    for d in range(2, n + m + 1):
+        i = np.arange(max(1, d - m), min(n, d - 1) + 1)      # cells (i, d - i) with 1 <= i <= n, 1 <= j <= m
+        j = d - i
+        best = np.minimum(np.minimum(D[:, i - 1, j - 1], D[:, i - 1, j]), D[:, i, j - 1])
+        D[:, i, j] = best + cost[:, i - 1, j - 1]
+    return D[:, n, m].copy()
+
+
 def pearson(a: np.ndarray, b: np.ndarray) -> float:
     a, b = np.asarray(a, float), np.asarray(b, float)
     if a.std() == 0 or b.std() == 0:
@@ -71,7 +94,7 @@ def profile_metrics(A: np.ndarray, A_hat: np.ndarray, durations_s: np.ndarray) -
     A, A_hat = np.asarray(A, float), np.asarray(A_hat, float)
     out = {"mse": np.array([mse(a, b) for a, b in zip(A, A_hat)]),
            "mae": np.array([mae(a, b) for a, b in zip(A, A_hat)]),
-           "dtw": np.array([dtw(a, b) for a, b in zip(A, A_hat)]),
+           "dtw": dtw_rows(A, A_hat),
            "corr": np.array([pearson(a, b) for a, b in zip(A, A_hat)])}
     dt = [descriptors(a, d) for a, d in zip(A, durations_s)]
     dh = [descriptors(b, d) for b, d in zip(A_hat, durations_s)]
