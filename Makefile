@@ -22,7 +22,7 @@ TEST_WORKERS ?= 2
 install_torch = $(1)/bin/pip install --quiet --no-deps --require-hashes --no-index -r $(VENV)/torch.lock 2>/dev/null \
   || $(1)/bin/pip install --quiet --no-deps --require-hashes --index-url $(TORCH_INDEX) -r $(VENV)/torch.lock
 
-.PHONY: run test lint test-slow test-all results crossover docs bench bench-fleet lock check-lowest venv deps unlocked clean
+.PHONY: run test lint test-slow test-all results crossover personalise docs bench bench-fleet lock check-lowest venv deps unlocked clean
 
 venv: $(STAMP)
 
@@ -68,6 +68,11 @@ results: $(STAMP)
 # x 3 seeds, protocol cv); then docs/crossover.md and the README's crossover block from the MLflow store.
 crossover: $(STAMP)
 	$(PY) -m copacc.cli.crossover
+
+# Does it personalise? The counterfactual validation and the closed loop on twin seeds 0-2, then
+# docs/personalisation.md and the README's personalisation block (copacc.run.personalise).
+personalise: $(STAMP)
+	$(PY) -m copacc.cli.personalise
 
 # Rewrite the generated blocks of README.md and docs/*.md from the default twin (copacc.run.docs).
 docs: $(STAMP)

@@ -6,6 +6,8 @@ defaults:
   - protocol: paper
   - detector: lane
   - realism: default       # reference values of the twin's realism report (report=true)
+  - validate: default      # counterfactual validation (copacc.cli.validate)
+  - closed_loop: default   # closed loop on the twin (copacc.cli.closed_loop)
   - _self_
   - experiment: null
   - hparams_search: null   # an Optuna search space (copacc.cli.search); conf/hparams_search/

@@ -28,3 +28,19 @@ def test_channel_maps_load(path: Path) -> None:
     import yaml
     via_hydra = instantiate(yaml.safe_load(path.read_text()))
     assert via_hydra.sources == cm.sources
+
+
+@pytest.mark.parametrize("group", ["validate", "closed_loop"])
+def test_task_groups_hold_exactly_the_settings_and_their_defaults(group: str) -> None:
+    import dataclasses
+
+    import yaml
+
+    from copacc.evaluate.closed_loop import ClosedLoopConfig
+    from copacc.evaluate.counterfactual import ValidationConfig
+    cls = {"validate": ValidationConfig, "closed_loop": ClosedLoopConfig}[group]
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config")
+    assert instantiate(cfg[group]) == cls()          # the file's values are the code's defaults
+    keys = set(yaml.safe_load((ROOT / "conf" / group / "default.yaml").read_text())) - {"_target_", "_convert_"}
+    assert keys == {f.name for f in dataclasses.fields(cls)}
