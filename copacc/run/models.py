@@ -45,15 +45,19 @@ def instantiate_model(name: str, seed: int) -> Any:
 
 
 def model_label(cfg: DictConfig) -> str:
-    """The name of ``cfg.model``: its Hydra choice inside an app, else its class name."""
+    """The name of ``cfg.model``: its Hydra choice inside an app, else the zoo config of its class
+    (:mod:`copacc.zoo.registry`), else its class name."""
     try:
         from hydra.core.hydra_config import HydraConfig
         choice = HydraConfig.get().runtime.choices.get("model")
         if choice:
             return str(choice)
-    except ValueError:      # no Hydra app is running
+    except ValueError:      # no Hydra app is running: the zoo's config of that class, if unique
         pass
-    return str(cfg.model._target_).rsplit(".", 1)[-1]
+    from copacc.zoo.registry import components
+    target = str(cfg.model._target_)
+    names = [c.name for c in components("predictor") if c.target == target]
+    return names[0] if len(names) == 1 else target.rsplit(".", 1)[-1]
 
 
 def fit_predictor(model: Any, es: Any, rows: np.ndarray) -> Any:

@@ -154,16 +154,18 @@ def _headline(V: list[dict[str, float]], C: list[dict[str, float]], label: str, 
     r = [m[f"validate/truth/{label}/mae_ratio_to_acc"] for m in V]
     closer = "closer to" if max(r) < 1 else ("not closer to" if min(r) >= 1 else "not consistently closer to")
     rate = lambda c: spread([m[f"closed_loop/{c}/override_rate"] for m in C], "{:.2f}")
-    jerk = lambda c: spread([m[f"closed_loop/{c}/max_jerk_mps3"] for m in C], "{:.2f}")
-    thw = lambda c: spread([m[f"closed_loop/{c}/min_time_headway_s"] for m in C], "{:.2f}")
+    val = lambda c, k, f="{:.2f}": spread([m[f"closed_loop/{c}/{k}"] for m in C], f)
     has = lambda c: f"closed_loop/{c}/override_rate" in C[0]
     rows = [c for c in ("generic", label, "oracle", "generic_assist", f"{label}_assist", "oracle_assist") if has(c)]
     out = [f"Measured by `{command}` on twin seeds {', '.join(map(str, seeds))}; mean [min, max] over seeds; "
            "details and figures in [docs/personalisation.md](docs/personalisation.md).", "",
            f"- On the forced-ACC events in potential-override contexts, the {label}'s profiles are **{closer}** the "
            f"driver's desired profiles than the ACC's own: MAE ratio model / ACC = {spread(r, '{:.2f}')}.",
-           "", "| controller (closed loop) | override rate | max jerk (m/s³) | min time headway (s) | collisions |",
-           "|---|---|---|---|---|"]
+           "", "| controller (closed loop) | override rate | time to pass (s) | max jerk (m/s³) | min time headway (s) | "
+           "min TTC (s) | collisions / limit violations |", "|---|---|---|---|---|---|---|"]
     for c in rows:
-        out.append(f"| {c} | {rate(c)} | {jerk(c)} | {thw(c)} | {sum(m[f'closed_loop/{c}/collisions'] for m in C):.0f} |")
+        out.append(f"| {c} | {rate(c)} | {val(c, 'pass_time_s', '{:.1f}')} | {val(c, 'max_jerk_mps3')} | "
+                   f"{val(c, 'min_time_headway_s')} | {val(c, 'min_ttc_s', '{:.1f}')} | "
+                   f"{sum(m[f'closed_loop/{c}/collisions'] for m in C):.0f} / "
+                   f"{sum(m[f'closed_loop/{c}/limit_violations'] for m in C):.0f} |")
     return "\n".join(out)

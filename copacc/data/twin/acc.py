@@ -156,7 +156,7 @@ class Acc:
         lo, hi = c.reference_accel_min_mps2, ISO_ACCEL_MAX_MPS2
         clipped = np.any((P < lo - _CLIP_TOL_MPS2) | (P > hi + _CLIP_TOL_MPS2), axis=1)
         if clipped.any():
-            _log.info("acc reference: %d of %d profile(s) outside [%g, %g] m/s^2 clipped", int(clipped.sum()),
+            _log.debug("acc reference: %d of %d profile(s) outside [%g, %g] m/s^2 clipped", int(clipped.sum()),
                       len(P), lo, hi)
         P = np.clip(P, lo, hi)
         # onto the ACC's own grid of normalised time (so that policies may use any L)
