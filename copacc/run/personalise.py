@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["run_seeds", "write_report", "spread", "EXPERIMENT"]
+__all__ = ["run_seeds", "from_store", "write_report", "spread", "controller_order", "EXPERIMENT"]
 
 _log = logging.getLogger("copacc.personalise")
 EXPERIMENT = "personalise"
@@ -58,6 +58,51 @@ def run_seeds(seeds: Sequence[int], overrides: Sequence[str] = ()) -> list[dict[
     return out
 
 
+def controller_order(names: Sequence[str], label: str) -> list[str]:
+    """Controllers as the closed loop runs them: generic, the model, the baselines, oracle, then each ``_assist``.
+
+    >>> controller_order(["oracle", "mlp_assist", "hybrid", "generic", "generic_assist", "mlp"], "hybrid")
+    ['generic', 'hybrid', 'mlp', 'oracle', 'generic_assist', 'mlp_assist']
+    """
+    def key(c: str) -> tuple[int, int, str]:
+        base = c[: -len("_assist")] if c.endswith("_assist") else c
+        rank = {"generic": 0, label: 1, "oracle": 3}.get(base, 2)
+        return (int(c.endswith("_assist")), rank, base)
+    return sorted(names, key=key)
+
+
+def from_store(seeds: Sequence[int], experiment: str = EXPERIMENT, figures: Path | None = None) -> list[dict[str, Any]]:
+    """The newest FINISHED validation and closed-loop runs of each seed in ``experiment``, shaped as
+    :func:`run_seeds` returns them; the first seed's figures are downloaded into ``figures``."""
+    from types import SimpleNamespace
+
+    from copacc import tracking
+    tracking.setup(experiment)
+    out = []
+    for s in seeds:
+        got = {}
+        for task in ("validate", "closed_loop"):
+            runs = [r for r in tracking.find_runs(experiment, {"task": task}) if r.data.params.get("seed") == str(int(s))]
+            if not runs:
+                raise ValueError(f"no FINISHED {task} run of seed {s} in MLflow experiment {experiment!r}: run "
+                                 f"`make personalise` (or python -m copacc.cli.personalise --seeds {s})")
+            r = runs[0]
+            m = dict(r.data.metrics)
+            got[task] = SimpleNamespace(run_id=r.info.run_id, metrics=m, rule=r.data.tags.get("potential_override_rule", ""),
+                                        seconds=sum(v for k, v in m.items() if k.startswith("time/")),
+                                        label=r.data.tags.get("family", ""))
+        c = got["closed_loop"]
+        names = {k.split("/")[1] for k in c.metrics if k.endswith("/override_rate") and k.startswith("closed_loop/")}
+        c.controllers = controller_order(sorted(names), c.label)
+        run_dir = Path(figures or ".") / f"seed{int(s)}"
+        if figures is not None and not out:
+            for task in ("validate", "closed_loop"):
+                for name in tracking.list_artifacts(got[task].run_id, "figures"):
+                    tracking.download_artifact(got[task].run_id, name, run_dir / "figures")
+        out.append({"seed": int(s), "validate": got["validate"], "closed_loop": c, "run_dir": run_dir})
+    return out
+
+
 def _ci(m: dict[str, float], key: str, fmt: str = "{:.2f}") -> str:
     return f"{fmt.format(m[key])} [{fmt.format(m[key + '_lo'])}, {fmt.format(m[key + '_hi'])}]"
 
@@ -72,7 +117,7 @@ def write_report(results: list[dict[str, Any]], docs: Path = Path("docs"), readm
     seeds = [r["seed"] for r in results]
     controllers = results[0]["closed_loop"].controllers
     models = sorted({k.split("/")[2] for k in V[0] if k.startswith("validate/truth/")} - {"acc"})
-    label = results[0]["closed_loop"].controllers[1]
+    label = results[0]["closed_loop"].controllers[1]      # the order of controller_order: generic, the model, ...
     fig_dir = docs / "personalisation"
     fig_dir.mkdir(parents=True, exist_ok=True)
     for name in ("validate_distributions", "validate_pairs", "closed_loop"):
@@ -119,6 +164,14 @@ def write_report(results: list[dict[str, Any]], docs: Path = Path("docs"), readm
             row += [spread([m[p + "mae_ratio_to_acc"] for m in V], "{:.2f}"),
                     "; ".join(_ci(m, p + "mae_ratio_to_acc") for m in V)]
         lines.append(f"| {name}{' (model)' if name == label else ''} | " + " | ".join(row) + " |")
+    onset = sorted({k.rsplit("_at_", 1)[1] for k in V[0] if k.startswith("validate/truth/onset/")}, key=lambda x: float(x[:-1]))
+    if onset:
+        lines += ["", "What the models learn against what the driver wanted: on the override events, the mean executed "
+                  "acceleration (the EventSet's profiles) and the mean desired acceleration (truth), m/s², at times after t0:", "",
+                  "| | " + " | ".join(onset) + " |", "|---" * (1 + len(onset)) + "|"]
+        for kind in ("executed", "desired"):
+            lines.append(f"| {kind} | " + " | ".join(spread([m[f'validate/truth/onset/{kind}_at_{t}'] for m in V], '{:.2f}')
+                                                      for t in onset) + " |")
     lines += ["", "## 4. Closed loop: the shared-control trip re-run", "",
               "`_assist`: the ACC's overtaking assist is on while the reference runs (only collision avoidance inside "
               "0.8 s holds it back); `generic_assist` is the assist alone (the control). Override rate = share of the "
@@ -163,6 +216,24 @@ def _headline(V: list[dict[str, float]], C: list[dict[str, float]], label: str, 
            f"driver's desired profiles than the ACC's own: MAE ratio model / ACC = {spread(r, '{:.2f}')}.",
            "", "| controller (closed loop) | override rate | time to pass (s) | max jerk (m/s³) | min time headway (s) | "
            "min TTC (s) | collisions / limit violations |", "|---|---|---|---|---|---|---|"]
+    def diff(a: str, b: str, k: str) -> np.ndarray:
+        return np.array([m[f"closed_loop/{a}/{k}"] - m[f"closed_loop/{b}/{k}"] for m in C])
+
+    def verdict(a: str, b: str) -> str:
+        d = diff(a, b, "override_rate")
+        word = "lower" if d.max() < 0 else ("higher" if d.min() > 0 else "not consistently different")
+        return f"{word} ({spread(d, '{:+.2f}')} in override rate)"
+    if has(label):
+        out[2:2] = [f"- Closed loop, the ACC's own laws (profile as reference only): {label} vs generic ACC: override "
+                    f"rate {verdict(label, 'generic')}; the oracle (the driver's own desired profile) vs generic: "
+                    f"{verdict('oracle', 'generic')}.", ""]
+    if has(f"{label}_assist"):
+        out[4:4] = [f"- With the overtaking assist: {label}_assist vs the assist alone (generic_assist): "
+                    f"{verdict(f'{label}_assist', 'generic_assist')}; vs generic ACC: {verdict(f'{label}_assist', 'generic')}; "
+                    f"oracle_assist vs generic ACC: {verdict('oracle_assist', 'generic')}. Cost of {label}_assist against the "
+                    f"generic ACC: max jerk {spread(diff(f'{label}_assist', 'generic', 'max_jerk_mps3'), '{:+.2f}')} m/s³, "
+                    f"minimum time headway {spread(diff(f'{label}_assist', 'generic', 'min_time_headway_s'), '{:+.2f}')} s, "
+                    f"minimum TTC {spread(diff(f'{label}_assist', 'generic', 'min_ttc_s'), '{:+.1f}')} s.", ""]
     for c in rows:
         out.append(f"| {c} | {rate(c)} | {val(c, 'pass_time_s', '{:.1f}')} | {val(c, 'max_jerk_mps3')} | "
                    f"{val(c, 'min_time_headway_s')} | {val(c, 'min_ttc_s', '{:.1f}')} | "

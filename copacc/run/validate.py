@@ -16,7 +16,9 @@ measures on the forced-ACC events (:mod:`copacc.evaluate.counterfactual`):
 4. on the twin, **against the truth**: on every potential-override event, the errors against the
    driver's desired profile of the ACC's executed profile, of the model and of every baseline
    (``validate/truth/<name>/<metric>``), and the headline ratios ``validate/truth/<name>/mae_ratio_to_acc``
-   (model MAE / ACC MAE, with a bootstrap interval over events) and ``.../dtw_ratio_to_acc``.
+   (model MAE / ACC MAE, with a bootstrap interval over events) and ``.../dtw_ratio_to_acc``; and the
+   onset of the override events: the mean executed acceleration (what every model learns) beside the
+   mean desired one at ``ONSET_TIMES_S`` after t0 (``validate/truth/onset/{executed,desired}_at_<t>s``).
 
 A predicted profile is placed in physical time with the duration model's duration (the ACC's pass
 in a forced-ACC event is slower than the driver's would have been).
@@ -39,9 +41,11 @@ import numpy as np
 import pandas as pd
 from omegaconf import DictConfig
 
-__all__ = ["ValidationOutcome", "run_validation", "ratio_interval"]
+__all__ = ["ValidationOutcome", "run_validation", "ratio_interval", "ONSET_TIMES_S"]
 
 _log = logging.getLogger("copacc.validate")
+#: times after t0 (s) at which the executed override profiles are compared with the driver's wish
+ONSET_TIMES_S = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0)
 
 
 @dataclass
@@ -158,6 +162,16 @@ def _against_truth(ds: Any, es: Any, pot: np.ndarray, predicted: dict[str, np.nd
     sel = np.isin(forced, pot)
     metrics["validate/rule/truth_precision"] = float(would[sel].mean()) if sel.any() else float("nan")
     metrics["validate/rule/truth_recall"] = float(sel[would].mean()) if would.any() else float("nan")
+    # what the models learn (the executed override) against what the driver wanted, in the first seconds
+    o = np.flatnonzero(es.mode == "override")
+    want = np.stack(ev.loc[pd.MultiIndex.from_arrays([es.trip[o], es.event[o]]), "desired_profile"].to_numpy())
+    for t in ONSET_TIMES_S:
+        frac = np.minimum(t / es.durations_s[o], 1.0)
+        grid = np.linspace(0.0, 1.0, es.L)
+        metrics[f"validate/truth/onset/executed_at_{t:g}s"] = float(np.mean(
+            [np.interp(f, grid, a) for f, a in zip(frac, es.profiles[o])]))
+        metrics[f"validate/truth/onset/desired_at_{t:g}s"] = float(np.nanmean(
+            [np.interp(f, np.linspace(0.0, 1.0, want.shape[1]), w) for f, w in zip(frac, want)]))
     rows = ev.loc[pd.MultiIndex.from_arrays([es.trip[pot], es.event[pot]])]
     desired = np.stack(rows["desired_profile"].to_numpy())
     true_dur = rows["duration_s"].to_numpy(float)
