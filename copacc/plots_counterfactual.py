@@ -49,14 +49,14 @@ def plot_distributions(groups: dict[str, pd.DataFrame], path: Path) -> Path:
 
 def plot_matched_pairs(es: Any, forced_rows: np.ndarray, override_rows: np.ndarray, predicted: np.ndarray,
                        predicted_durations_s: np.ndarray, distances: np.ndarray, features: Sequence[str],
-                       path: Path) -> Path:
+                       pool_rows: np.ndarray, path: Path) -> Path:
     """The paper's three-row figure, one column per pair: (1) the two contexts on the matching features
-    (z-scores over both sets), (2) the ACC's, the override's and the predicted profile in physical time,
+    (z-scores over ``pool_rows``, the events the matching standardised over), (2) the ACC's, the override's and the predicted profile in physical time,
     (3) their velocity gained and maximum jerk."""
     n = len(forced_rows)
     fig, axes = plt.subplots(3, n, figsize=(4.6 * n, 9.0), squeeze=False)
     cols = [list(es.feature_names).index(f) for f in features]
-    both = es.contexts[np.concatenate([forced_rows, override_rows])][:, cols]
+    both = es.contexts[np.asarray(pool_rows)][:, cols]
     mu, sd = np.nanmean(both, axis=0), np.nanstd(both, axis=0)
     sd = np.where(sd > 0, sd, 1.0)
     for j in range(n):

@@ -55,7 +55,7 @@ def _report(out: object, label: str) -> None:
             cells.append(c)
         tab.add_row(f"{g} (n={m[f'validate/{g}/n_events']:.0f})", *cells)
     con.print(tab)
-    names = sorted({k.split("/")[2] for k in m if k.startswith("validate/truth/")})
+    names = sorted({k.split("/")[2] for k in m if k.startswith("validate/truth/")} - {"onset"})
     if names:
         tt = Table(title="against the driver's desired profile (twin truth), potential-override events")
         for c in ("controller / model", "MAE (m/s²)", "DTW", "peak err (m/s²)", "velocity-gained err (m/s)", "MAE / ACC MAE [95 % CI]"):

@@ -116,7 +116,7 @@ def write_report(results: list[dict[str, Any]], docs: Path = Path("docs"), readm
     C = [r["closed_loop"].metrics for r in results]
     seeds = [r["seed"] for r in results]
     controllers = results[0]["closed_loop"].controllers
-    models = sorted({k.split("/")[2] for k in V[0] if k.startswith("validate/truth/")} - {"acc"})
+    models = sorted({k.split("/")[2] for k in V[0] if k.startswith("validate/truth/")} - {"acc", "onset"})
     label = results[0]["closed_loop"].controllers[1]      # the order of controller_order: generic, the model, ...
     fig_dir = docs / "personalisation"
     fig_dir.mkdir(parents=True, exist_ok=True)
@@ -223,17 +223,19 @@ def _headline(V: list[dict[str, float]], C: list[dict[str, float]], label: str, 
         d = diff(a, b, "override_rate")
         word = "lower" if d.max() < 0 else ("higher" if d.min() > 0 else "not consistently different")
         return f"{word} ({spread(d, '{:+.2f}')} in override rate)"
+    at = out.index("") + 2            # after the truth bullet
     if has(label):
-        out[2:2] = [f"- Closed loop, the ACC's own laws (profile as reference only): {label} vs generic ACC: override "
+        out[at:at] = [f"- Closed loop, the ACC's own laws (profile as reference only): {label} vs generic ACC: override "
                     f"rate {verdict(label, 'generic')}; the oracle (the driver's own desired profile) vs generic: "
-                    f"{verdict('oracle', 'generic')}.", ""]
+                    f"{verdict('oracle', 'generic')}."]
+        at += 1
     if has(f"{label}_assist"):
-        out[4:4] = [f"- With the overtaking assist: {label}_assist vs the assist alone (generic_assist): "
+        out[at:at] = [f"- With the overtaking assist: {label}_assist vs the assist alone (generic_assist): "
                     f"{verdict(f'{label}_assist', 'generic_assist')}; vs generic ACC: {verdict(f'{label}_assist', 'generic')}; "
                     f"oracle_assist vs generic ACC: {verdict('oracle_assist', 'generic')}. Cost of {label}_assist against the "
                     f"generic ACC: max jerk {spread(diff(f'{label}_assist', 'generic', 'max_jerk_mps3'), '{:+.2f}')} m/s³, "
                     f"minimum time headway {spread(diff(f'{label}_assist', 'generic', 'min_time_headway_s'), '{:+.2f}')} s, "
-                    f"minimum TTC {spread(diff(f'{label}_assist', 'generic', 'min_ttc_s'), '{:+.1f}')} s.", ""]
+                    f"minimum TTC {spread(diff(f'{label}_assist', 'generic', 'min_ttc_s'), '{:+.1f}')} s."]
     for c in rows:
         out.append(f"| {c} | {rate(c)} | {val(c, 'pass_time_s', '{:.1f}')} | {val(c, 'max_jerk_mps3')} | "
                    f"{val(c, 'min_time_headway_s')} | {val(c, 'min_ttc_s', '{:.1f}')} | "

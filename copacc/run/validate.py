@@ -221,6 +221,7 @@ def _log_run(cfg: DictConfig, metrics: dict[str, float], rule: Any, events: pd.D
                 ai, bi = pot[pairs["a"].to_numpy()], ovr[pairs["b"].to_numpy()]
                 pi = pairs["a"].to_numpy()
                 tracking.log_figure(pc.plot_matched_pairs(es, ai, bi, pred[pi], d_pred[pi], pairs["distance"].to_numpy(),
-                                                          list(cfg.validate.pair_features), out / "validate_pairs.png"))
+                                                          list(cfg.validate.pair_features), np.concatenate([pot, ovr]),
+                                                          out / "validate_pairs.png"))
         tracking.log_metrics({f"time/{k}_s": v for k, v in timings.items()})
         return active.info.run_id
