@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from copacc.data.profiles import DESCRIPTOR_NAMES, descriptors
 from copacc.plots import captioned, plt, save_figure
 
 __all__ = ["captioned", "plot_distributions", "plot_matched_pairs", "plot_closed_loop", "GROUP_LABELS"]
@@ -31,10 +30,11 @@ _UNITS = {"velocity_gained": "velocity gained (m/s)", "peak_accel": "peak accele
 
 
 def plot_distributions(groups: dict[str, pd.DataFrame], path: Path) -> Path:
-    """The paper's distributional box plots: one panel per descriptor, one box per group (with its n)."""
-    fig, axes = plt.subplots(1, len(DESCRIPTOR_NAMES), figsize=(4.2 * len(DESCRIPTOR_NAMES), 4.2))
+    """The paper's distributional box plots: one panel per descriptor (the groups' columns), one box per group (with its n)."""
+    quantities = list(next(iter(groups.values())).columns)
+    fig, axes = plt.subplots(1, len(quantities), figsize=(4.2 * len(quantities), 4.2), squeeze=False)
     names = list(groups)
-    for ax, q in zip(axes, DESCRIPTOR_NAMES):
+    for ax, q in zip(axes[0], quantities):
         data = [groups[g][q].to_numpy(float) for g in names]
         bp = ax.boxplot(data, patch_artist=True, widths=0.6)
         for patch, g in zip(bp["boxes"], names):
@@ -42,17 +42,18 @@ def plot_distributions(groups: dict[str, pd.DataFrame], path: Path) -> Path:
             patch.set_alpha(0.45)
         ax.set_xticks(range(1, len(names) + 1),
                       [f"{GROUP_LABELS.get(g, g)}\nn = {len(groups[g])}" for g in names], fontsize=7)
-        ax.set_title(_UNITS[q])
+        ax.set_title(_UNITS.get(q, q))
         ax.grid(axis="y", alpha=0.3)
     return save_figure(fig, path)
 
 
 def plot_matched_pairs(es: Any, forced_rows: np.ndarray, override_rows: np.ndarray, predicted: np.ndarray,
                        predicted_durations_s: np.ndarray, distances: np.ndarray, features: Sequence[str],
-                       pool_rows: np.ndarray, path: Path) -> Path:
+                       pool_rows: np.ndarray, descriptors: Any, path: Path) -> Path:
     """The paper's three-row figure, one column per pair: (1) the two contexts on the matching features
     (z-scores over ``pool_rows``, the events the matching standardised over), (2) the ACC's, the override's and the predicted profile in physical time,
-    (3) their velocity gained and maximum jerk."""
+    (3) their velocity gained and maximum jerk (``descriptors(profile, duration_s)`` -> dict, the caller's:
+    :func:`copacc.data.profiles.descriptors`)."""
     n = len(forced_rows)
     fig, axes = plt.subplots(3, n, figsize=(4.6 * n, 9.0), squeeze=False)
     cols = [list(es.feature_names).index(f) for f in features]

@@ -110,7 +110,7 @@ class DurationModel(RegressorMixin, BaseEstimator):
     --------
     >>> import numpy as np
     >>> m = DurationModel(n_neighbors=1).fit(np.array([[0.0], [10.0]]), np.array([5.0, 20.0]))
-    >>> m.predict(np.array([[1.0], [9.0]])).tolist()
+    >>> m.predict(np.array([[1.0], [9.0]])).round(6).tolist()
     [5.0, 20.0]
     """
 

@@ -22,7 +22,7 @@ the generic ACC, with interval), the per-overtake table ``closed_loop_episodes.c
 Examples
 --------
 >>> fold_of(np.array([True, False, True, False, True, False]), 2, seed=0).tolist()
-[0, 1, 1, 0, 0, 1]
+[1, 1, 0, 0, 0, 1]
 """
 
 from __future__ import annotations

@@ -199,6 +199,7 @@ def _log_run(cfg: DictConfig, metrics: dict[str, float], rule: Any, events: pd.D
 
     from copacc import plots_counterfactual as pc
     from copacc import tracking
+    from copacc.data.profiles import descriptors
     tags = {**tracking.standard_tags(es.fingerprint, label), "task": "validate", "eventset": str(es_dir),
             "potential_override_rule": rule.describe()[:5000]}
     if ds is not None:
@@ -222,6 +223,6 @@ def _log_run(cfg: DictConfig, metrics: dict[str, float], rule: Any, events: pd.D
                 pi = pairs["a"].to_numpy()
                 tracking.log_figure(pc.plot_matched_pairs(es, ai, bi, pred[pi], d_pred[pi], pairs["distance"].to_numpy(),
                                                           list(cfg.validate.pair_features), np.concatenate([pot, ovr]),
-                                                          out / "validate_pairs.png"))
+                                                          descriptors, out / "validate_pairs.png"))
         tracking.log_metrics({f"time/{k}_s": v for k, v in timings.items()})
         return active.info.run_id
