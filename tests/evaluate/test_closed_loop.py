@@ -89,6 +89,7 @@ def test_absurd_references_are_clipped_or_refused_and_never_unsafe(batch_a) -> N
     assert s["closed_loop/nan/references_refused"] == N_EVENTS and s["closed_loop/nan/references_clipped"] == 0
 
 
+@pytest.mark.slow  # one more simulation; tests/data/twin/test_policy_hook.py covers the refusal in the fast suite
 def test_a_policy_of_the_wrong_shape_is_refused_not_raised(trip) -> None:
     cfg, ev = trip
     enc, drv, seeds = trip_encounters(cfg, SEED, "s")
