@@ -35,11 +35,11 @@ def test_validation_and_closed_loop_log_their_metrics(tmp_path: Path, store: Pat
     m = v.metrics
     assert m["validate/rule/n_selected"] >= 2 and m["validate/override/n_events"] >= 2
     for key in ("validate/baseline/peak_accel", "validate/predicted/wasserstein_velocity_gained",
-                "validate/predicted/ks_max_jerk_hi", "validate/truth/acc/mae", "validate/truth/RidgeProfile/mae",
-                "validate/truth/mean/dtw", "validate/truth/RidgeProfile/mae_ratio_to_acc"):
+                "validate/predicted/ks_max_jerk_hi", "validate/truth/acc/mae", "validate/truth/ridge/mae",
+                "validate/truth/mean/dtw", "validate/truth/ridge/mae_ratio_to_acc"):
         assert np.isfinite(m[key]), key
     c = run_closed_loop(cfg, tmp_path / "run")
-    assert c.controllers == ["generic", "RidgeProfile", "mean", "oracle", "generic_assist", "RidgeProfile_assist",
+    assert c.controllers == ["generic", "ridge", "mean", "oracle", "generic_assist", "ridge_assist",
                              "mean_assist", "oracle_assist"]
     assert c.metrics["closed_loop/check/generic_reproduces_trip"] == 1.0
     assert c.metrics["closed_loop/generic/n_overtakes"] == 16
