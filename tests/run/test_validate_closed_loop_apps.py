@@ -49,8 +49,11 @@ def test_validation_and_closed_loop_log_their_metrics(tmp_path: Path, store: Pat
     tracking.setup("t")
     logged = mlflow.get_run(c.run_id).data.metrics
     assert logged["closed_loop/oracle_assist/override_rate"] == pytest.approx(c.metrics["closed_loop/oracle_assist/override_rate"])
-    arts = {a.path for a in mlflow.MlflowClient().list_artifacts(v.run_id)}
-    assert {"validate_events.csv", "validate_truth.csv", "figures"} <= arts
+    client = mlflow.MlflowClient()
+    assert {"figures", "tables", "potential_override_rule.txt"} <= {a.path for a in client.list_artifacts(v.run_id)}
+    tables = {a.path for a in client.list_artifacts(v.run_id, "tables")}
+    assert {"tables/validate_events.csv", "tables/validate_truth.csv", "tables/validate_pairs.csv"} <= tables
+    assert "tables/closed_loop_episodes.csv" in {a.path for a in client.list_artifacts(c.run_id, "tables")}
 
 
 def test_closed_loop_refuses_logs_or_a_prebuilt_eventset(tmp_path: Path) -> None:
