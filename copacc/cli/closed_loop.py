@@ -13,14 +13,13 @@ references clipped / refused). Returns the model's override rate.
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from copacc.data.twin.config import TwinConfigError
+from copacc.cli._errors import exit_on_bad_input
 from copacc.paths import HYDRA_CONFIG_PATH
 
 __all__ = ["main"]
@@ -53,14 +52,8 @@ def main(cfg: DictConfig) -> float:
     """Entry point (``copacc-closed-loop`` / ``python -m copacc.cli.closed_loop``)."""
     from copacc.run.closed_loop import run_closed_loop
     from copacc.run.models import model_label
-    try:
+    with exit_on_bad_input(_log):
         out = run_closed_loop(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except TwinConfigError as err:
-        _log.error("invalid twin configuration: %s", err)
-        sys.exit(2)
-    except (FileNotFoundError, ValueError) as err:
-        _log.error("%s", err)
-        sys.exit(2)
     _report(out)
     return float(out.metrics.get(f"closed_loop/{model_label(cfg)}/override_rate", float("nan")))
 

@@ -14,14 +14,13 @@ wrapper over :func:`copacc.run.eventset.run_eventset`.
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from copacc.data.twin.config import TwinConfigError
+from copacc.cli._errors import exit_on_bad_input
 from copacc.paths import HYDRA_CONFIG_PATH
 
 __all__ = ["main"]
@@ -34,15 +33,9 @@ def main(cfg: DictConfig) -> int:
     """Entry point (``copacc-eventset`` / ``python -m copacc.cli.eventset``)."""
     from copacc.run.checks import check_root_config
     from copacc.run.eventset import run_eventset
-    try:
+    with exit_on_bad_input(_log):
         check_root_config(cfg)
         return run_eventset(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except TwinConfigError as err:
-        _log.error("invalid twin configuration: %s", err)
-        sys.exit(2)
-    except (FileNotFoundError, ValueError) as err:
-        _log.error("%s", err)
-        sys.exit(2)
 
 
 if __name__ == "__main__":

@@ -15,14 +15,13 @@ against the truth (NaN without a twin).
 from __future__ import annotations
 
 import logging
-import sys
 from pathlib import Path
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from copacc.data.twin.config import TwinConfigError
+from copacc.cli._errors import exit_on_bad_input
 from copacc.paths import HYDRA_CONFIG_PATH
 
 __all__ = ["main"]
@@ -74,14 +73,8 @@ def main(cfg: DictConfig) -> float:
     """Entry point (``copacc-validate`` / ``python -m copacc.cli.validate``)."""
     from copacc.run.models import model_label
     from copacc.run.validate import run_validation
-    try:
+    with exit_on_bad_input(_log):
         out = run_validation(cfg, Path(HydraConfig.get().runtime.output_dir))
-    except TwinConfigError as err:
-        _log.error("invalid twin configuration: %s", err)
-        sys.exit(2)
-    except (FileNotFoundError, ValueError) as err:
-        _log.error("%s", err)
-        sys.exit(2)
     label = model_label(cfg)
     _report(out, label)
     return float(out.metrics.get(f"validate/truth/{label}/mae_ratio_to_acc", float("nan")))

@@ -96,7 +96,6 @@ def run_validation(cfg: DictConfig, run_dir: Path | None = None) -> ValidationOu
         compare_groups,
         group_descriptors,
         matched_pairs,
-        truth_errors,
     )
     from copacc.run.checks import check_root_config
     from copacc.run.data import get_eventset
@@ -145,7 +144,7 @@ def run_validation(cfg: DictConfig, run_dir: Path | None = None) -> ValidationOu
             events[f"{g}_{q}"] = col.to_numpy()
     truth_df = None
     if ds is not None:
-        truth_df = _against_truth(ds, es, pot, predicted, d_pred, rule, forced, metrics, vcfg, int(cfg.seed), truth_errors)
+        truth_df = _against_truth(ds, es, pot, predicted, d_pred, forced, metrics, vcfg, int(cfg.seed))
     t = time.perf_counter()
     run_id = _log_run(cfg, metrics, rule, events, truth_df, pairs, groups, es, pot, ovr, predicted[label], d_pred,
                       label, es_dir, ds, run_dir, timings)
@@ -153,9 +152,10 @@ def run_validation(cfg: DictConfig, run_dir: Path | None = None) -> ValidationOu
     return ValidationOutcome(run_id, metrics, rule.describe(), events, truth_df, pairs, time.perf_counter() - t_start, timings)
 
 
-def _against_truth(ds: Any, es: Any, pot: np.ndarray, predicted: dict[str, np.ndarray], d_pred: np.ndarray, rule: Any,
-                   forced: np.ndarray, metrics: dict[str, float], vcfg: Any, seed: int, truth_errors: Any) -> pd.DataFrame:
+def _against_truth(ds: Any, es: Any, pot: np.ndarray, predicted: dict[str, np.ndarray], d_pred: np.ndarray,
+                   forced: np.ndarray, metrics: dict[str, float], vcfg: Any, seed: int) -> pd.DataFrame:
     """Twin only: the rule against ``would_override`` and every candidate against the desired profiles."""
+    from copacc.evaluate.counterfactual import truth_errors
     ev = ds.events.set_index(["trip", "event"])
     key = pd.MultiIndex.from_arrays([es.trip[forced], es.event[forced]])
     would = ev.loc[key, "would_override"].to_numpy(bool)
