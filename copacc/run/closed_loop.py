@@ -80,14 +80,14 @@ def _fit_fold(model: Any, es: Any, train: np.ndarray, test: np.ndarray, neighbou
 
 
 def simulate_controllers(tcfg: Any, seed: int, trip: str, references: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]],
-                         ) -> tuple[Any, int, np.ndarray, Any]:
+                         ) -> tuple[Any, int]:
     """Simulate the trip's encounters under ``generic`` plus every controller of ``references``.
 
     ``references[name] = (positions, profiles, durations, assist_time_gap_s, keep_cruise)``: the
     encounters (positions in the trip's encounter list) the controller gives a reference to, the
     overtaking assist's time gap while it is on (NaN: no assist) and whether the reference only opens
-    the assist window (the generic cruise law kept). Returns the batch result, the number of
-    encounters per controller, the seeds and the driver.
+    the assist window (the generic cruise law kept). Returns the batch result and the number of
+    encounters per controller (column ``c * n + position`` is controller ``c``'s encounter).
     """
     from copacc.data.twin.dataset import trip_encounters
     from copacc.data.twin.scenario import concat_encounters
@@ -113,7 +113,7 @@ def simulate_controllers(tcfg: Any, seed: int, trip: str, references: dict[str, 
     res = simulate_batch(concat_encounters([enc] * C), tcfg, drv, np.tile(seeds, C),
                          policy=ReferenceTable(P, D), policy_mask=mask, reference_time_gap_s=G,
                          reference_keep_cruise=K)
-    return res, n, seeds, drv
+    return res, n
 
 
 def run_closed_loop(cfg: DictConfig, run_dir: Path | None = None) -> ClosedLoopOutcome:
@@ -189,7 +189,7 @@ def run_closed_loop(cfg: DictConfig, run_dir: Path | None = None) -> ClosedLoopO
         assisted.update({f"{k}_assist": (*v[:3], g, False) for k, v in references.items()})
         references.update(assisted)
     t = time.perf_counter()
-    res, n, _, _ = simulate_controllers(tcfg, int(cfg.seed), trip, references)
+    res, n = simulate_controllers(tcfg, int(cfg.seed), trip, references)
     timings["simulate"] = time.perf_counter() - t
     controllers = ["generic", *references]
     positions = truth.episode.to_numpy(int)

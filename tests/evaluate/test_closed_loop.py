@@ -43,7 +43,7 @@ def batch_a(trip):
             "negative": (pos, np.full((m, 50), -1e6), np.full(m, 60.0), np.nan, False),
             "nan": (pos, np.where(np.arange(50) == 7, np.nan, 1.0) * np.ones((m, 1)), dur, np.nan, False),
             "bad_duration": (pos, des, bad_dur, np.nan, False)}
-    res, n, _, _ = simulate_controllers(cfg, SEED, "s", refs)
+    res, n = simulate_controllers(cfg, SEED, "s", refs)
     margin = cfg.acc.reference_speed_margin_kmh / 3.6
     per = {name: episode_metrics(res, i * n + pos, margin) for i, name in enumerate(["generic", *refs])}
     return res, n, pos, per
