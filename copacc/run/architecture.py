@@ -32,7 +32,7 @@ __all__ = ["LAYERS", "package_of", "import_graph", "upward_imports", "layer_tabl
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("cli",),                        # thin Hydra / argparse wrappers
     ("run", "search"),               # the tasks: train-and-log, sweeps, leaderboard, results, the Optuna search
-    ("evaluate",),                   # protocols, metrics, statistics, the leaderboard's tables
+    ("evaluate", "export"),          # protocols, metrics, statistics, the leaderboard's tables; ONNX export, the fast runtime
     ("zoo",),                        # the models: every stage and end-to-end baseline
     ("data", "detect", "tracking"),  # twin, ingestion, EventSet; overtake detection; the MLflow store
     ("core",),                       # copacc/*.py: paths, locks, plots

@@ -124,8 +124,10 @@ def _profiles_table(res: Any) -> Any:
     return pd.DataFrame(pred)
 
 
-def _log_model_checked(res: Any) -> float:
-    """Log the fitted model; reload it and check it reproduces the in-memory predictions (1.0 if so)."""
+def _log_model_checked(res: Any) -> tuple[float, str]:
+    """Log the fitted model; reload it and check it reproduces the in-memory predictions (1.0 if so).
+
+    Returns that check and the logged model's URI."""
     from copacc import tracking
     from copacc.zoo.base import PackedInputs, needs_windows, pack_inputs
     X_check = res.test.contexts
@@ -139,7 +141,28 @@ def _log_model_checked(res: Any) -> float:
     same = bool(np.array_equal(np.asarray(reloaded, float), direct))
     if not same:
         raise RuntimeError("the logged model does not reproduce the in-memory predictions")
-    return float(same)
+    return float(same), uri
+
+
+#: the metrics a registered model version carries as tags (when the run has them)
+REGISTRY_METRICS = ("test/override/mse", "test/override/dtw", "test/override/peak_accel_err", "test/all/mse")
+
+
+def register_run_model(model_uri: str, run_id: str, label: str, fingerprint: str, protocol: str,
+                       metrics: dict[str, float]) -> tuple[str, str]:
+    """Register a training run's logged model as a new version of ``copacc-<label>``; returns (name, version).
+
+    The version's tags: the data fingerprint, the protocol, the source run and
+    :data:`REGISTRY_METRICS` (``metric.<key>``).
+    """
+    from copacc import tracking
+    name = tracking.registered_name(label)
+    tags = {"dataset_fingerprint": fingerprint, "protocol": protocol, "source_run_id": run_id,
+            **{f"metric.{k}": f"{metrics[k]:.6g}" for k in REGISTRY_METRICS if k in metrics}}
+    version = tracking.register_model(model_uri, name, tags=tags,
+                                      description=f"{label}, run {run_id}, protocol {protocol}")
+    _log.info("registered %s as %s version %s", model_uri, name, version)
+    return name, version
 
 
 def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None, run_name: str | None = None,
@@ -183,6 +206,10 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
             run = found[0]
             _log.info("reused run %s (%s): same configuration, seed, data and code; reuse=false trains again",
                       run.info.run_id, run.info.run_name)
+            if bool(cfg.get("register", False)) and "registered_model" not in run.data.tags:
+                name, version = register_run_model(f"runs:/{run.info.run_id}/model", run.info.run_id, label,
+                                                   es.fingerprint, str(cfg.protocol.name), dict(run.data.metrics))
+                tracking.set_tags({"registered_model": f"{name}/{version}"}, run_id=run.info.run_id)
             return TrainOutcome(run.info.run_id, dict(run.data.metrics), reused=True, label=label,
                                 seconds=time.perf_counter() - t_start)
     tags.update({TAG_RUN_KEY: key, tracking.TAG_FINGERPRINT: es.fingerprint, "eventset": str(es_dir)})
@@ -216,7 +243,11 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
         tracking.log_table(res.folds, "folds")
         if res.shap_importance is not None:
             tracking.log_table(res.shap_importance, "shap_importance")
-        tracking.log_metrics({"check/model_reload_identical": _log_model_checked(res)})
+        same, model_uri = _log_model_checked(res)
+        tracking.log_metrics({"check/model_reload_identical": same})
+        if bool(cfg.get("register", False)):
+            name, version = register_run_model(model_uri, run_id, label, es.fingerprint, str(pcfg.name), res.metrics)
+            tracking.set_tags({"registered_model": f"{name}/{version}"})
         timings["logging"] = time.perf_counter() - t
         tracking.log_metrics({f"time/{k}_s": v for k, v in timings.items()})
     return TrainOutcome(run_id, dict(res.metrics), reused=False, label=label, seconds=time.perf_counter() - t_start,

@@ -5,6 +5,7 @@ Everything copacc records goes through this package, so the rest of copacc never
 the store is, opening it, experiments), :mod:`~copacc.tracking.runs` (runs, params, metrics, tags,
 finding runs, datasets), :mod:`~copacc.tracking.artifacts` (files, figures, tables, downloads) and
 :mod:`~copacc.tracking.models` (the logged pyfunc model and its tamper check),
+:mod:`~copacc.tracking.registry` (the Model Registry, aliases, the exported ONNX model of a run),
 :mod:`~copacc.tracking.lifecycle` (signals, the process behind a run, runs whose process died) and
 :mod:`~copacc.tracking.secrets` (passwords masked before anything is written).
 
@@ -36,12 +37,13 @@ Examples
 {'model.family': 'ridge', 'model.alpha': '1.0', 'features': '["speed", "gap"]'}
 """
 
-from copacc.tracking import artifacts, lifecycle, models, runs, secrets, store
+from copacc.tracking import artifacts, lifecycle, models, registry, runs, secrets, store
 from copacc.tracking.artifacts import *  # noqa: F403 - the package's API is its modules' __all__
 from copacc.tracking.lifecycle import *  # noqa: F403
 from copacc.tracking.models import *  # noqa: F403
+from copacc.tracking.registry import *  # noqa: F403
 from copacc.tracking.runs import *  # noqa: F403
 from copacc.tracking.secrets import *  # noqa: F403
 from copacc.tracking.store import *  # noqa: F403
 
-__all__ = [*store.__all__, *runs.__all__, *artifacts.__all__, *models.__all__, *lifecycle.__all__, *secrets.__all__]
+__all__ = [*store.__all__, *runs.__all__, *artifacts.__all__, *models.__all__, *registry.__all__, *lifecycle.__all__, *secrets.__all__]

@@ -206,10 +206,15 @@ def _recorded_manifest(uri: str) -> dict[str, str] | None:
     client = _client()
     if uri.startswith("models:/"):
         ref = uri.removeprefix("models:/")
-        if "/" in ref:      # a registered model name/version: the logged model it points to
-            name, version = ref.split("/", 1)
-            mv = client.get_model_version(name, version)
-            ref = mv.model_id
+        if "@" in ref or "/" in ref:   # a registered model's alias or version: the logged model it points to
+            if "@" in ref:
+                name, alias = ref.split("@", 1)
+                mv = client.get_model_version_by_alias(name, alias)
+            else:
+                name, version = ref.split("/", 1)
+                mv = client.get_model_version(name, version)
+            # MLflow 3.18's SQL registry returns model_id None; the version's source is models:/<model id>
+            ref = mv.model_id or str(mv.source).removeprefix("models:/")
         model = client.get_logged_model(ref)
     elif uri.startswith("runs:/"):
         run_id, _, name = uri.removeprefix("runs:/").partition("/")

@@ -153,6 +153,10 @@ class ScaledKNeighborsClassifier(_ScaledClassifier):
     pipeline_ : Pipeline
         The fitted ``StandardScaler`` + ``KNeighborsClassifier``.
     classes_ : ndarray
+    fit_X_ : ndarray of shape (N, F)
+        The standardised training contexts (the neighbours; public for the ONNX export).
+    fit_y_ : ndarray of shape (N,)
+        Their labels.
 
     Examples
     --------
@@ -168,6 +172,13 @@ class ScaledKNeighborsClassifier(_ScaledClassifier):
 
     def _make_classifier(self) -> KNeighborsClassifier:
         return KNeighborsClassifier(n_neighbors=self.n_neighbors, weights=self.weights)
+
+    def fit(self, X: Any, y: Any) -> ScaledKNeighborsClassifier:
+        """Standardise ``X`` (N, F), keep the neighbours, fit the vote on the labels ``y`` (N,). Returns self."""
+        super().fit(X, y)
+        self.fit_X_ = self.pipeline_[0].transform(np.asarray(X, dtype=float))
+        self.fit_y_ = np.asarray(y)
+        return self
 
 
 # --------------------------------------------------------------------------------------------------

@@ -1,0 +1,156 @@
+"""Benchmark: single-context latency and batch throughput, the Python model against its ONNX export.
+
+    python benchmarks/bench_serve.py                 # every zoo model, default twin (seed 0)
+    python benchmarks/bench_serve.py --calls 1000    # more calls per latency estimate
+
+Each model is fitted on the training part of the paper's 80/20 split of the default twin's EventSet
+(107 events), then measured side by side in this one process, on one thread (torch, BLAS/OpenMP and
+ONNX Runtime each limited to one):
+
+* **naive**: ``model.predict(x[None, :])``, the scikit-learn-style call on one context;
+* **onnx**: :meth:`copacc.export.runtime.OnnxProfilePredictor.predict_one` on the exported graph.
+
+Latency: ``--calls`` calls after ``--warmup`` warm-up calls, the contexts cycling over all events;
+p50 / p99 of the wall time per call. Batch: one call on ``--batch`` contexts (the events tiled), time
+per event. The largest |onnx - naive| over all events is printed beside. For the hybrid, the graph
+is also cut into its stages (an empty graph: the per-call overhead; the classifier; the decoder)
+to show what dominates. Appends to ``benchmarks/results/serve.csv`` and writes the README block
+``gen:bench-serve``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+from _results import append_rows, markdown
+
+ROOT = Path(__file__).resolve().parents[1]
+
+MODELS = ("hybrid", "gpr", "gmr", "mlp", "ridge", "mean", "knn")
+
+
+def _latency(fn, xs: np.ndarray, calls: int, warmup: int) -> tuple[float, float]:
+    """p50, p99 in seconds of ``fn(x)`` over ``calls`` contexts cycling through ``xs`` (F,) rows."""
+    for i in range(warmup):
+        fn(xs[i % len(xs)])
+    ts = np.empty(calls)
+    for i in range(calls):
+        x = xs[i % len(xs)]
+        t = time.perf_counter()
+        fn(x)
+        ts[i] = time.perf_counter() - t
+    return float(np.percentile(ts, 50)), float(np.percentile(ts, 99))
+
+
+def _batch(fn, X: np.ndarray) -> float:
+    """Seconds per event of one ``fn(X)`` call (best of 3)."""
+    best = np.inf
+    for _ in range(3):
+        t = time.perf_counter()
+        fn(X)
+        best = min(best, time.perf_counter() - t)
+    return best / len(X)
+
+
+def _stages(model, xs: np.ndarray, calls: int, warmup: int) -> list[dict[str, object]]:
+    """The hybrid's graph cut into stages: p50 single-context latency of each as its own graph."""
+    from copacc.export import onnx_export as E
+    from copacc.export.graph import Graph
+    from copacc.export.runtime import session
+
+    def graph(build) -> float:
+        g = Graph()
+        x = g.input(E.INPUT, np.float64, model.n_features_in_)
+        s = session(g.model([build(g, x)], [E.OUTPUT]))
+        return _latency(lambda c: s.run(None, {E.INPUT: c.reshape(1, -1)}), xs, calls, warmup)[0]
+
+    def label_as_profile(g, x):
+        lab = E._classifier_label(g, x, model.classifier_, model.n_features_in_, model.k_)
+        return g.node("Cast", [g.node("Unsqueeze", [lab, g.const([1])])], to=11)
+
+    def decoder_only(g, x):
+        lab = g.node("Cast", [g.node("ReduceSum", [g.node("Mul", [x, g.const(0.0)]), g.const([1])], keepdims=0)], to=7)
+        return E._decoder_residual(g, x, lab, model.decoder_, model.k_)
+
+    rows = [("per-call overhead (an empty graph)", lambda g, x: g.node("Identity", [x])),
+            (f"classifier ({type(model.classifier_).__name__})", label_as_profile),
+            (f"decoder ({type(model.decoder_).__name__})", decoder_only),
+            ("the whole hybrid graph", lambda g, x: E._hybrid(g, x, model))]
+    return [{"stage": name, "p50_us": round(graph(b) * 1e6, 1)} for name, b in rows]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--calls", type=int, default=300)
+    ap.add_argument("--warmup", type=int, default=50)
+    ap.add_argument("--batch", type=int, default=10_000)
+    ap.add_argument("--models", nargs="+", default=list(MODELS))
+    ap.add_argument("--no-readme", action="store_true", help="do not rewrite the README block")
+    args = ap.parse_args()
+    logging.basicConfig(level=logging.WARNING)
+    import torch
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+    from threadpoolctl import threadpool_limits
+
+    from copacc.evaluate.splits import paper_split
+    from copacc.export.onnx_export import NotExportable, to_onnx
+    from copacc.export.runtime import OnnxProfilePredictor
+    from copacc.paths import CONF_DIR
+    from copacc.run.data import get_eventset
+
+    torch.set_num_threads(1)
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose("config", overrides=["progress=false"])
+        es, _, _ = get_eventset(cfg, quiet=True)
+        keep = np.isin(es.mode, list(cfg.protocol.train_modes))
+        X, A, strata = es.contexts[keep], es.profiles[keep], es.mode[keep]
+        tr = paper_split(strata, float(cfg.protocol.test_size), int(cfg.seed))[0].train
+        xs = es.contexts                                          # every event, cycled
+        Xb = np.tile(es.contexts, (int(np.ceil(args.batch / es.n)), 1))[: args.batch]
+        rows, stages = [], []
+        for name in args.models:
+            mcfg = cfg.model if name == "hybrid" else compose("config", overrides=[f"model={name}"]).model
+            with threadpool_limits(limits=1):
+                model = instantiate(mcfg).fit(X[tr], A[tr])
+                naive = _latency(lambda x, m=model: m.predict(x[None, :]), xs, args.calls, args.warmup)
+                naive_batch = _batch(model.predict, Xb)
+            row = {"model": name, "train events": len(tr), "naive p50": f"{naive[0] * 1e3:.3g} ms",
+                   "naive p99": f"{naive[1] * 1e3:.3g} ms", "naive batch / event": f"{naive_batch * 1e6:.3g} µs"}
+            try:
+                fast = OnnxProfilePredictor(to_onnx(model))
+            except NotExportable as e:
+                rows.append({**row, "onnx p50": "not exported", "onnx p99": "", "speed-up p50": "",
+                             "onnx batch / event": "", "max abs diff (m/s²)": str(e).split(" (")[0]})
+                continue
+            onnx = _latency(fast.predict_one, xs, args.calls, args.warmup)
+            onnx_batch = _batch(fast.predict, Xb)
+            diff = float(np.abs(fast.predict(es.contexts) - model.predict(es.contexts)).max())
+            rows.append({**row, "onnx p50": f"{onnx[0] * 1e6:.3g} µs", "onnx p99": f"{onnx[1] * 1e6:.3g} µs",
+                         "speed-up p50": f"{naive[0] / onnx[0]:.0f}×", "onnx batch / event": f"{onnx_batch * 1e6:.3g} µs",
+                         "max abs diff (m/s²)": f"{diff:.2g}"})
+            if name == "hybrid":
+                stages = _stages(model, xs, args.calls, args.warmup)
+            print(rows[-1], flush=True)
+    stamp = time.strftime("%Y-%m-%d")
+    append_rows("serve", [{"date": stamp, **r} for r in rows])
+    table = markdown(rows)
+    print(table)
+    body = (f"Measured by `python benchmarks/bench_serve.py` ({stamp}, this 2-core machine, one thread, "
+            f"{args.calls} single-context calls after {args.warmup} warm-up calls, batch of {args.batch}; "
+            f"models fitted on the paper split's {len(tr)} training events of the default twin):\n\n" + table)
+    if stages:
+        st = markdown(stages)
+        print(st)
+        body += "\n\nWhere the exported hybrid's time goes (each stage as its own graph, p50):\n\n" + st
+    if not args.no_readme:
+        from copacc.run.docs import write_block
+        write_block(ROOT / "README.md", "bench-serve", body)
+
+
+if __name__ == "__main__":
+    main()
