@@ -110,13 +110,13 @@ def test_soft_prediction_and_1d_targets_are_refused() -> None:
 
 
 def test_the_graph_is_one_checked_model_with_metadata() -> None:
-    from copacc.zoo.probabilistic import GprProfile
+    from copacc.zoo.probabilistic import GmrProfile
     X, A, _ = _data()
-    m = to_onnx(GprProfile(n_components=3, random_state=0).fit(X, A))
+    m = to_onnx(GmrProfile(n_components=2, random_state=0).fit(X, A))
     onnx.checker.check_model(m)
     assert {o.domain: o.version for o in m.opset_import}[""] == OPSET
     meta = {p.key: p.value for p in m.metadata_props}
-    assert meta == {"copacc.model": "GprProfile", "copacc.n_features": "11", "copacc.L": "40"}
+    assert meta == {"copacc.model": "GmrProfile", "copacc.n_features": "11", "copacc.L": "40"}
     assert [i.name for i in m.graph.input] == ["contexts"] and [o.name for o in m.graph.output] == ["profiles"]
 
 
