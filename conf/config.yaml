@@ -8,6 +8,7 @@ defaults:
   - realism: default       # reference values of the twin's realism report (report=true)
   - validate: default      # counterfactual validation (copacc.cli.validate)
   - closed_loop: default   # closed loop on the twin (copacc.cli.closed_loop)
+  - predict: default
   - _self_
   - experiment: null
   - hparams_search: null   # an Optuna search space (copacc.cli.search); conf/hparams_search/
@@ -21,6 +22,7 @@ cache_dir: ${oc.env:COPACC_CACHE,data/cache}   # simulated data sets are cached 
 out_dir: null      # write the data set to this folder instead of the cache
 force: false       # re-simulate even if the cache holds this data set
 reuse: true        # train: return the FINISHED run with the same configuration, seed, data and code instead of training again
+register: false    # train: also register the logged model in the Model Registry as copacc-<config label> (tags: data fingerprint, metrics)
 progress: true
 n_examples: 4      # example events in the figure (one per mode, where available)
 report: false      # twin app: also print the realism report (logged ACC / human driving vs references)
