@@ -185,6 +185,12 @@ def load_model(pcfg: PredictConfig) -> tuple[Any, ModelInput]:
     else:
         n_features, window_shape = width or getattr(inner, "n_features_in_", None), None
         L = L or getattr(inner, "L_", None)
+        card = (meta.metadata or {}).get("copacc_card")
+        if inner is None and card:   # an exported model (copacc.cli.export): its card says what it reads
+            import json
+            card = json.loads(card)
+            n_features = n_features or len(card["input"]["features"])
+            L = L or int(card["output"]["shape"][1])
     if n_features is None:
         raise PredictError(f"model {uri!r}: neither its signature nor its predictor says how many context features "
                            f"it reads (not a model logged by copacc's train app?)")
@@ -399,7 +405,10 @@ def run_prediction(cfg: DictConfig, run_dir: Path | None = None) -> PredictionOu
                      es_dir, spec.uri)
     t = time.perf_counter()
     X = es.contexts if spec.window_shape is None else pack_inputs(es.contexts, es.windows)
-    A_hat = np.asarray(pyf.predict(X), np.float64)
+    out = pyf.predict(X)
+    if isinstance(out, dict):      # an exported model (MLflow onnx flavour): its named outputs
+        out = out["profiles"]
+    A_hat = np.asarray(out, np.float64)
     if A_hat.shape != (es.n, es.L):
         raise RuntimeError(f"model {spec.uri!r} returned predictions of shape {A_hat.shape}, expected {(es.n, es.L)}")
     timings["predict"] = time.perf_counter() - t

@@ -90,6 +90,26 @@ def test_export_writes_a_checked_graph_a_card_and_a_self_contained_model(trained
 
 
 @pytest.mark.slow  # trains on a synthetic EventSet and logs to a store (~1 min for the module)
+def test_the_predict_app_scores_a_drive_with_the_exported_model(trained) -> None:
+    """models:/<onnx model id> through copacc.cli.predict: the same profiles and metrics as the pickled model."""
+    from copacc.run.export import export_run
+    from copacc.run.predict import run_prediction
+    tmp, es, run = trained
+    new = synthetic_eventset(tmp / "new-drive", seed=7)
+    onnx_uri = export_run(run.run_id, out_dir=tmp / "models-predict").onnx_model_uri
+    outs = []
+    for uri in (onnx_uri, f"runs:/{run.run_id}/model"):
+        with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+            cfg = compose("config", overrides=[f"eventset={tmp / 'new-drive'}", f"predict.model={uri}",
+                                               "progress=false"])
+        outs.append(run_prediction(cfg, tmp / f"pred-{len(outs)}"))
+    a, b = outs
+    assert a.metrics["predict/all/n_events"] == b.metrics["predict/all/n_events"] == new.n
+    for k, v in b.metrics.items():
+        assert a.metrics[k] == pytest.approx(v, abs=1e-12), k
+
+
+@pytest.mark.slow  # trains on a synthetic EventSet and logs to a store (~1 min for the module)
 def test_export_refuses_a_graph_that_differs_from_the_model(trained, monkeypatch) -> None:
     """The check is real: a graph of another model is caught on the run's events and nothing is written."""
     from copacc.export import onnx_export
