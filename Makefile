@@ -22,7 +22,7 @@ TEST_WORKERS ?= 2
 install_torch = $(1)/bin/pip install --quiet --no-deps --require-hashes --no-index -r $(VENV)/torch.lock 2>/dev/null \
   || $(1)/bin/pip install --quiet --no-deps --require-hashes --index-url $(TORCH_INDEX) -r $(VENV)/torch.lock
 
-.PHONY: run test lint test-slow test-all results crossover personalise docs bench bench-fleet lock check-lowest venv deps unlocked clean
+.PHONY: run test lint test-slow test-all results crossover personalise calibration docs bench bench-serve bench-fleet lock check-lowest venv deps unlocked clean
 
 venv: $(STAMP)
 
@@ -74,6 +74,11 @@ crossover: $(STAMP)
 personalise: $(STAMP)
 	$(PY) -m copacc.cli.personalise
 
+# The predictive distributions (CRPS, coverage, interval width; protocol cv) of the paper pipeline and the
+# end-to-end baselines on the default twin; then docs/calibration.md and the README's calibration block.
+calibration: $(STAMP)
+	$(PY) -m copacc.cli.calibration
+
 # Rewrite the generated blocks of README.md and docs/*.md from the default twin (copacc.run.docs).
 docs: $(STAMP)
 	$(PY) -m copacc.cli.docs
@@ -81,6 +86,10 @@ docs: $(STAMP)
 bench: $(STAMP)
 	$(PY) benchmarks/bench_twin.py
 	$(PY) benchmarks/bench_zoo.py
+
+# Single-context latency and batch throughput: each model's predict against its ONNX export (README block).
+bench-serve: $(STAMP)
+	$(PY) benchmarks/bench_serve.py
 
 bench-fleet: $(STAMP)
 	$(PY) benchmarks/bench_twin.py --fleet

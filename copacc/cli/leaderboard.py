@@ -6,13 +6,16 @@ Usage::
     python -m copacc.cli.leaderboard --experiment zoo                  # the latest sweep of "zoo"
     python -m copacc.cli.leaderboard --experiment zoo --parent all     # every finished training run of "zoo"
     python -m copacc.cli.leaderboard --experiment zoo --metrics test/override/mse test/override/corr
+    python -m copacc.cli.leaderboard --experiment zoo --calibration    # CRPS, 90 % coverage and width, ...
 
 Reads only the MLflow store (:mod:`copacc.run.leaderboard`); per configuration and metric: the
 estimate with a 95 % bootstrap interval over events (stratified by data set), its rank, the paired
 difference with the reference configuration (``--reference``, default ``paper``) with a Wilcoxon
 p-value, Holm-corrected. Runs that did not finish are listed. Writes ``leaderboard.{csv,md,html}``
 and figures to ``--out`` (default ``outputs/leaderboard/<experiment>-<sweep id>``) and, for a
-sweep, logs them to its parent run (``--no-log`` not to).
+sweep, logs them to its parent run (``--no-log`` not to). ``--calibration`` ranks the predictive
+distributions instead (:data:`~copacc.evaluate.leaderboard.CALIBRATION_METRICS`: CRPS first, lower
+is better; coverage nearest 0.90 is better); models without ``predict_dist`` have empty cells.
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from copacc.run.leaderboard import DEFAULT_METRICS
+from copacc.run.leaderboard import CALIBRATION_METRICS, DEFAULT_METRICS
 
 __all__ = ["main"]
 
@@ -37,16 +40,22 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--experiment", required=True, help="MLflow experiment (experiment_name of the runs)")
     ap.add_argument("--parent", default="latest",
                     help="parent run id of a sweep, 'latest' (default: the newest sweep) or 'all'")
-    ap.add_argument("--metrics", nargs="+", default=list(DEFAULT_METRICS))
+    ap.add_argument("--metrics", nargs="+", default=None,
+                    help=f"metrics to tabulate, the first orders the table (default: {' '.join(DEFAULT_METRICS)})")
+    ap.add_argument("--calibration", action="store_true",
+                    help=f"the predictive distributions' board: {' '.join(CALIBRATION_METRICS)}")
     ap.add_argument("--reference", default=None, help="label of the reference configuration (default: paper)")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--no-log", action="store_true", help="do not log the board to the sweep's parent run")
     args = ap.parse_args(argv)
+    if args.metrics is not None and args.calibration:
+        ap.error("--metrics and --calibration are exclusive")
+    metrics = args.metrics or list(CALIBRATION_METRICS if args.calibration else DEFAULT_METRICS)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from copacc.run.leaderboard import log_to_run, make_board, select_runs, write_board
     try:
         sel = select_runs(args.experiment, args.parent)
-        board = make_board(sel, args.metrics, args.reference)
+        board = make_board(sel, metrics, args.reference)
     except (ValueError, KeyError) as err:
         sys.exit(f"leaderboard: {err}")
     tag = sel.parent_run_id[:8] if sel.parent_run_id else "all"

@@ -17,8 +17,14 @@ predictions (the ``predictions.csv`` table of :mod:`copacc.run.train`: ``repeat`
 * **Paired comparison** with the reference (the paper pipeline by default) on the units both have:
   the mean difference with its bootstrap interval and the two-sided Wilcoxon signed-rank p-value,
   Holm-corrected over the configurations compared, per metric.
-* **Ranks** by the estimate (rank 1 = best, by the metric's direction); with several data sets the
-  Friedman test and the Nemenyi critical difference over them.
+* **Ranks** by the estimate (rank 1 = best, by the metric's direction: an interval coverage
+  ``coverage90`` is best nearest 0.90, :func:`copacc.evaluate.statistics.rank_keys`); with several
+  data sets the Friedman test and the Nemenyi critical difference over them.
+* **Predictive distributions.** The scores of :data:`copacc.evaluate.scoring.DIST_METRICS`
+  (``test/<subset>/crps``, ``coverage90``, ``width90``, ``energy``) and the reliability columns
+  (``coverage50`` … ``coverage95``) decompose per event like MSE. A configuration whose model has no
+  predictive distribution has no such column: its cells are empty (NaN, a note says why), never 0.
+  :data:`CALIBRATION_METRICS` is the board of calibration (``--calibration`` of the CLI).
 
 Examples
 --------
@@ -41,24 +47,33 @@ from dataclasses import dataclass, field
 import numpy as np
 import pandas as pd
 
+from copacc.evaluate.scoring import DIST_METRICS, RELIABILITY_LEVELS, coverage_name
 from copacc.evaluate.statistics import (
     FriedmanResult,
+    better,
     bootstrap_ci,
     direction,
     friedman_nemenyi,
     holm,
     paired_comparison,
+    rank_keys,
     ranks,
 )
 
-__all__ = ["Board", "build_board", "unit_values", "decomposes", "distinct_labels", "DEFAULT_METRICS", "to_markdown"]
+__all__ = ["Board", "build_board", "unit_values", "decomposes", "distinct_labels", "DEFAULT_METRICS",
+           "CALIBRATION_METRICS", "to_markdown"]
 
 #: the metrics of the default leaderboard (all decompose into per-event values)
 DEFAULT_METRICS = ("test/override/mse", "test/override/peak_accel_err", "test/override/dtw", "test/override/corr",
                    "test/override/velocity_gained_err", "test/override/max_jerk_err", "test/all/mse",
                    "test/all/peak_accel_err")
+#: the board of the predictive distributions (decompose per event; CRPS first)
+CALIBRATION_METRICS = ("test/all/crps", "test/all/coverage90", "test/all/width90", "test/all/energy", "test/all/mse",
+                       "test/override/crps", "test/override/coverage90")
 _UNIT = ["stratum", "trip", "event"]
-_DECOMPOSED = re.compile(r"^(?:hybrid/)?test/(all|override|manual)/([a-z_]+)$")
+_DECOMPOSED = re.compile(r"^(?:hybrid/)?test/(all|override|manual)/([a-z_0-9]+)$")
+#: per-event columns only models with a predictive distribution have
+_DIST_COLUMNS = frozenset(DIST_METRICS) | {coverage_name(q) for q in RELIABILITY_LEVELS}
 
 
 def distinct_labels(labels: Sequence[str]) -> tuple[list[str], list[str]]:
@@ -148,9 +163,18 @@ def build_board(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], met
     for m in metrics:
         if decomposes(m):
             cols = {}
+            name = m.rsplit("/", 1)[-1]
             for lab, g in runs.groupby("label", sort=False):
-                parts = [unit_values(predictions[r.run_id], m, r.stratum) for r in g.itertuples()]
-                cols[lab] = pd.concat(parts)
+                parts = []
+                for r in g.itertuples():
+                    if name in _DIST_COLUMNS and name not in predictions[r.run_id]:
+                        continue            # no predictive distribution: no value (NaN), not an error
+                    parts.append(unit_values(predictions[r.run_id], m, r.stratum))
+                if len(parts) < len(g):
+                    notes.append(f"{m}: {lab} has no predictive distribution in {len(g) - len(parts)} of its "
+                                 f"{len(g)} run(s) (no {name!r} column): no value there")
+                cols[lab] = pd.concat(parts) if parts else pd.Series(
+                    dtype=float, index=pd.MultiIndex.from_tuples([], names=_UNIT))
             units[m] = pd.DataFrame(cols)[order]
             for lab in order:
                 v = units[m][lab].dropna()
@@ -199,8 +223,12 @@ def build_board(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], met
         if len(strata) >= 2 and len(order) >= 3:
             scores = U.groupby(level="stratum").mean()[order].dropna(axis=1)
             friedman[m] = friedman_nemenyi(scores, m)
-    asc = direction(first) == "lower"
-    out = out.sort_values(first, ascending=asc, na_position="last", ignore_index=True)
+    if direction(first) == "target":      # nearest the nominal value first
+        out = out.sort_values(first, key=lambda v: pd.Series(rank_keys(v, first), index=v.index),
+                              na_position="last", ignore_index=True)
+    else:
+        asc = direction(first) == "lower"
+        out = out.sort_values(first, ascending=asc, na_position="last", ignore_index=True)
     return Board(out, list(metrics), reference, units, friedman, notes)
 
 
@@ -229,11 +257,12 @@ def to_markdown(board: Board, metrics: Sequence[str] | None = None) -> str:
     with the reference (Holm-corrected p) for the first metric."""
     ms = list(metrics or board.metrics)
     first = ms[0]
-    head = ["configuration", "runs"] + [f"{m} ({direction(m)} is better)" for m in ms] + \
+    head = ["configuration", "runs"] + [f"{m} ({better(m)} is better)" for m in ms] + \
            [f"Δ {first} vs {board.reference}"]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for _, r in board.table.iterrows():
-        cells = [_cell(r, m) + (f" ({r[f'{m} rank']:g})" if pd.notna(r.get(f"{m} rank")) else "") for m in ms]
+        cells = [_cell(r, m) + (f" ({r[f'{m} rank']:g})" if pd.notna(r.get(f"{m} rank")) and pd.notna(r.get(m))
+                                else "") for m in ms]
         lines.append(f"| {r['label']} | {int(r['n_runs'])} | " + " | ".join(cells) + " | "
                      + _diff_cell(r, first, board.reference) + " |")
     return "\n".join(lines)

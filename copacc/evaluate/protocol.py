@@ -25,6 +25,15 @@ Metric names
 Comparable metrics (the same keys for every model): ``test/<subset>/<metric>`` with subset
 ``all`` / ``override`` / ``manual`` and metric in :data:`copacc.evaluate.metrics.PROFILE_METRICS`,
 the mean over the test events (in ``cv``: over every event and repeat), and ``test/<subset>/n_events``.
+A model that returns a predictive distribution (:func:`copacc.zoo.distribution.has_predict_dist`)
+also gets ``test/<subset>/<score>`` for the scores of :data:`copacc.evaluate.scoring.DIST_METRICS`
+(``crps``, ``energy``, ``coverage90``, ``width90``), computed from ``predict_dist`` on the same test
+events of the same splits as the point predictions and aggregated the same way; the per-event
+predictions table then has those columns and the coverage at every level of
+:data:`~copacc.evaluate.scoring.RELIABILITY_LEVELS` (``coverage50`` … ``coverage95``). A model without
+a distribution has none of these keys or columns (never a zero). The hybrid's distribution is its
+mixture over the classifier's clusters (with ``test_labels="oracle"``: the single component of the
+true test cluster).
 Model-specific metrics of the hybrid are under ``hybrid/``: ``hybrid/test/<subset>/centroid_<metric>``
 (centroid-only baseline), ``hybrid/test/<subset>/oracle_<metric>`` (true test clusters: the
 classifier's ceiling), ``hybrid/test/all/{accuracy,precision_macro,recall_macro,f1_macro}``,
@@ -52,11 +61,14 @@ from sklearn.model_selection import StratifiedKFold
 from copacc.data.eventset import EventSet
 from copacc.evaluate.explain import pool_importance, shap_importance
 from copacc.evaluate.metrics import PROFILE_METRICS, profile_metrics
+from copacc.evaluate.scoring import DIST_METRICS, distribution_metrics, reliability
 from copacc.evaluate.splits import Split, check_class_counts, cv_splits, paper_split
 from copacc.zoo.base import needs_windows
+from copacc.zoo.distribution import has_predict_dist
 from copacc.zoo.pipeline import selector_for
 
-__all__ = ["ProtocolConfig", "ProtocolResult", "run_protocol", "HYBRID", "SUBSETS", "comparable_metrics"]
+__all__ = ["ProtocolConfig", "ProtocolResult", "run_protocol", "HYBRID", "SUBSETS", "comparable_metrics",
+           "distribution_metric_keys"]
 
 _log = logging.getLogger(__name__)
 
@@ -70,6 +82,11 @@ _CLASSIFICATION = ("accuracy", "precision_macro", "recall_macro", "f1_macro")
 def comparable_metrics() -> list[str]:
     """The reconstruction metric keys every model gets, ``test/<subset>/<metric>``."""
     return [f"test/{s}/{m}" for s in SUBSETS for m in PROFILE_METRICS]
+
+
+def distribution_metric_keys() -> list[str]:
+    """The keys every model with a predictive distribution gets, ``test/<subset>/<score>``."""
+    return [f"test/{s}/{m}" for s in SUBSETS for m in DIST_METRICS]
 
 
 @dataclass
@@ -136,12 +153,13 @@ def _classification(y: np.ndarray, y_hat: np.ndarray, k: int) -> tuple[dict[str,
             confusion_matrix(y, y_hat, labels=np.arange(k)))
 
 
-def _subset_means(per: dict[str, np.ndarray], mode: np.ndarray, prefix: str, name: str = "") -> dict[str, float]:
+def _subset_means(per: dict[str, np.ndarray], mode: np.ndarray, prefix: str, name: str = "",
+                  metrics: tuple[str, ...] = PROFILE_METRICS) -> dict[str, float]:
     out = {}
     for subset in SUBSETS:
         msk = np.ones(len(mode), bool) if subset == "all" else mode == subset
         if msk.any():
-            for m in PROFILE_METRICS:
+            for m in metrics:
                 out[f"{prefix}{subset}/{name}{m}"] = float(np.nanmean(per[m][msk]))
     return out
 
@@ -164,11 +182,27 @@ class _Split:
     A_hat: np.ndarray
     per: dict[str, np.ndarray]
     hybrid: dict[str, Any] = field(default_factory=dict)
+    dist: dict[str, np.ndarray] = field(default_factory=dict)    #: per-event distribution scores
+    dist_s: float = 0.0
+
+
+def _score_dist(out: _Split, fitted: Any, X: np.ndarray, A: np.ndarray, kw: dict[str, Any], seed: int) -> None:
+    """The distribution scores of the split's test events (``X``, ``A``) into ``out.dist``, if the
+    model has a predictive distribution; the energy score's draws are seeded by (seed, repeat, fold)."""
+    if not has_predict_dist(fitted):
+        return
+    t = time.perf_counter()
+    dist = fitted.predict_dist(X, **kw)
+    rng = np.random.default_rng([int(seed), int(out.split.repeat), int(out.split.fold)])
+    out.dist = {**distribution_metrics(A, dist, random_state=rng), **reliability(A, dist)}
+    out.dist_s = time.perf_counter() - t
 
 
 def _fit_predict(model: Any, data: EventSet, sp: Split, cfg: ProtocolConfig, is_hybrid: bool,
-                 all_clusters: tuple[np.ndarray, np.ndarray] | None, intents: np.ndarray | None) -> _Split:
-    """Fit a clone on ``sp.train`` only, predict ``sp.test``; the hybrid's labels and baselines."""
+                 all_clusters: tuple[np.ndarray, np.ndarray] | None, intents: np.ndarray | None,
+                 seed: int = 0) -> _Split:
+    """Fit a clone on ``sp.train`` only, predict ``sp.test`` (points and, if the model has one, the
+    predictive distribution); the hybrid's labels and baselines."""
     X, A, tr, te = data.contexts, data.profiles, sp.train, sp.test
     W = data.windows if needs_windows(model) else None
     win = (lambda idx: {}) if W is None else (lambda idx: {"windows": W[idx]})
@@ -182,6 +216,7 @@ def _fit_predict(model: Any, data: EventSet, sp: Split, cfg: ProtocolConfig, is_
     if not is_hybrid:
         out.A_hat = np.asarray(fitted.predict(X[te], **win(te)), float)
         out.per = profile_metrics(A[te], out.A_hat, dur)
+        _score_dist(out, fitted, X[te], A[te], win(te), seed)
         return out
     if all_clusters is None:       # the true test clusters from training information only
         y_tr, y_te = fitted.labels_, fitted.clusterer_.predict(A[te])
@@ -192,6 +227,8 @@ def _fit_predict(model: Any, data: EventSet, sp: Split, cfg: ProtocolConfig, is_
     A_cent = fitted.centroids_[y_hat]
     out.A_hat = A_orc if cfg.test_labels == "oracle" else np.asarray(fitted.predict(X[te], **win(te)), float)
     out.per = profile_metrics(A[te], out.A_hat, dur)
+    _score_dist(out, fitted, X[te], A[te], {**win(te), **({"labels": y_te} if cfg.test_labels == "oracle" else {})},
+                seed)
     per_orc = out.per if cfg.test_labels == "oracle" else profile_metrics(A[te], A_orc, dur)
     cls, cm = _classification(y_te, y_hat, fitted.k_)
     out.hybrid = {"y_tr": y_tr, "y_te": y_te, "y_hat": y_hat, "A_cent": A_cent, "A_orc": A_orc,
@@ -266,8 +303,10 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
         groups = None if cfg.group_by is None else (data.trip if cfg.group_by == "trip" else data.driver)
         splits = cv_splits(strata, cfg.n_folds, cfg.n_repeats, seed, groups)
     t = time.perf_counter()
-    done = [_fit_predict(model, data, sp, cfg, is_hybrid, all_clusters, intents) for sp in splits]
+    done = [_fit_predict(model, data, sp, cfg, is_hybrid, all_clusters, intents, seed) for sp in splits]
     tm["fit_predict_s"] = time.perf_counter() - t
+    if done[0].dist:
+        tm["predict_dist_s"] = float(sum(d.dist_s for d in done))
     tm.update({f"fit_{k}": v for k, v in getattr(done[-1].model, "timings_", {}).items()})
     rows = np.concatenate([d.split.test for d in done])                 # positions of the prediction rows
     per = {m: np.concatenate([d.per[m] for d in done]) for m in PROFILE_METRICS}
@@ -276,15 +315,19 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
                                  **{f"test/{s}/n_events": float((test.mode == s).sum() if s != "all" else test.n)
                                     for s in SUBSETS}}
     metrics.update(_subset_means(per, test.mode, "test/"))
+    dper = {m: np.concatenate([d.dist[m] for d in done]) for m in done[0].dist}     # empty without predict_dist
+    if dper:
+        metrics.update(_subset_means(dper, test.mode, "test/", metrics=DIST_METRICS))
     pred = pd.DataFrame({"repeat": np.concatenate([np.full(len(d.split.test), d.split.repeat) for d in done]),
                          "fold": np.concatenate([np.full(len(d.split.test), d.split.fold) for d in done]),
                          "trip": test.trip, "event": test.event, "mode": test.mode, "duration_s": test.durations_s,
-                         **per})
+                         **per, **dper})
     profiles = {"true": test.profiles, "prediction": np.concatenate([d.A_hat for d in done])}
     fold_rows = []
     for d in done:
         fr = {"repeat": d.split.repeat, "fold": d.split.fold, "n_train": len(d.split.train),
-              "n_test": len(d.split.test), **_subset_means(d.per, data.mode[d.split.test], "test/")}
+              "n_test": len(d.split.test), **_subset_means(d.per, data.mode[d.split.test], "test/"),
+              **(_subset_means(d.dist, data.mode[d.split.test], "test/", metrics=DIST_METRICS) if d.dist else {})}
         if d.hybrid:
             fr.update({"k": d.hybrid["k"], "accuracy": d.hybrid["cls"]["accuracy"]})
         fold_rows.append(fr)

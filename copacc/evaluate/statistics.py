@@ -13,12 +13,14 @@ are aligned across configurations, so comparisons are paired.
   data sets, the Friedman test, the Nemenyi critical difference and its diagram (Demšar, 2006,
   "Statistical comparisons of classifiers over multiple data sets", JMLR 7).
 
-Whether larger is better comes from the metric's name (:func:`direction`).
+Whether larger is better comes from the metric's name (:func:`direction`); an interval coverage
+(``coverage90``) is best nearest its nominal level (:func:`target`), and every ranking orders by
+:func:`rank_keys` (smaller is better).
 
 Examples
 --------
->>> direction("test/override/mse"), direction("test/all/f1_macro")
-('lower', 'higher')
+>>> direction("test/override/mse"), direction("test/all/f1_macro"), direction("test/all/coverage90")
+('lower', 'higher', 'target')
 >>> holm([0.01, 0.04, 0.03, 0.005]).round(6).tolist()
 [0.03, 0.06, 0.06, 0.02]
 """
@@ -31,14 +33,15 @@ import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import scipy
 from scipy import stats
 
-__all__ = ["HIGHER_IS_BETTER", "direction", "BootstrapResult", "bootstrap_ci", "PairedResult",
-           "paired_comparison", "holm", "ranks", "FriedmanResult", "friedman_nemenyi", "nemenyi_q",
+__all__ = ["HIGHER_IS_BETTER", "direction", "target", "better", "rank_keys", "BootstrapResult", "bootstrap_ci",
+           "PairedResult", "paired_comparison", "holm", "ranks", "FriedmanResult", "friedman_nemenyi", "nemenyi_q",
            "plot_critical_difference"]
 
 _log = logging.getLogger(__name__)
@@ -48,29 +51,72 @@ _LOWER_SUFFIXES = ("_err", "_error", "loss")   # beat a higher-is-better prefix:
 _MAX_CELLS = 1 << 22                             # bootstrap index block: at most ~4M draws (32 MB) at a time
 _TIE_DIGITS = 12                                 # significant digits kept in d before ranking (see paired_comparison)
 _EXACT_MAX_N = 50                                # exact Wilcoxon null distribution up to this many non-zero d
+_TARGET = re.compile(r"^coverage(\d{2})$")         # coverage90: best at 0.90
 _SCIPY = tuple(int(x) for x in re.findall(r"\d+", scipy.__version__)[:2])
 _ASYMPTOTIC = "asymptotic" if _SCIPY >= (1, 15) else "approx"   # renamed in SciPy 1.15
 
 
 def direction(metric: str) -> str:
-    """``"higher"`` if a larger value of ``metric`` is better, else ``"lower"``.
+    """``"higher"`` if a larger value of ``metric`` is better, ``"target"`` if the value nearest
+    :func:`target` is, else ``"lower"``.
 
-    Decided by the last path element, lower-cased (``"test/override/corr"`` → ``corr``): higher if it
-    starts with one of :data:`HIGHER_IS_BETTER` (``corr``, ``pearson``, ``accuracy``, ``f1*``,
-    ``precision*``, ``recall*``, ``ari*``) and does not end in ``_err`` / ``_error`` / ``loss``;
-    lower otherwise (mse, mae, dtw, ``*_err``, losses).
+    Decided by the last path element, lower-cased (``"test/override/corr"`` → ``corr``): target for an
+    interval coverage ``coverageNN`` (best at NN %); higher if it starts with one of
+    :data:`HIGHER_IS_BETTER` (``corr``, ``pearson``, ``accuracy``, ``f1*``, ``precision*``,
+    ``recall*``, ``ari*``) and does not end in ``_err`` / ``_error`` / ``loss``; lower otherwise (mse,
+    mae, dtw, crps, energy, interval widths, ``*_err``, losses).
 
     Examples
     --------
-    >>> [direction(m) for m in ("test/all/ari_intent", "test/override/peak_accel_err", "dtw")]
-    ['higher', 'lower', 'lower']
+    >>> [direction(m) for m in ("test/all/ari_intent", "test/override/peak_accel_err", "dtw", "test/all/crps")]
+    ['higher', 'lower', 'lower', 'lower']
     """
-    name = str(metric).strip().rsplit("/", 1)[-1].lower()
-    if not name:
-        raise ValueError(f"metric name {metric!r} has no last path element")
+    name = _last(metric)
+    if _TARGET.match(name):
+        return "target"
     if name.endswith(_LOWER_SUFFIXES):
         return "lower"
     return "higher" if name.startswith(HIGHER_IS_BETTER) else "lower"
+
+
+def _last(metric: str) -> str:
+    name = str(metric).strip().rsplit("/", 1)[-1].lower()
+    if not name:
+        raise ValueError(f"metric name {metric!r} has no last path element")
+    return name
+
+
+def target(metric: str) -> float | None:
+    """The best value of a ``"target"`` metric (``coverage90`` → 0.9), None for the others.
+
+    >>> target("test/all/coverage90"), target("test/all/coverage50"), target("test/all/mse")
+    (0.9, 0.5, None)
+    """
+    m = _TARGET.match(_last(metric))
+    return int(m.group(1)) / 100.0 if m else None
+
+
+def better(metric: str) -> str:
+    """Which values of ``metric`` are better, in words: ``"lower"``, ``"higher"`` or ``"nearest 0.9"``.
+
+    >>> better("test/all/crps"), better("test/all/coverage90")
+    ('lower', 'nearest 0.9')
+    """
+    d = direction(metric)
+    return f"nearest {target(metric):g}" if d == "target" else d
+
+
+def rank_keys(values: Any, metric: str) -> np.ndarray:
+    """``values`` turned so that smaller is better: ``-v`` (higher), ``|v − target|`` (target), ``v`` (lower).
+
+    >>> rank_keys([0.8, 0.95, 0.9], "coverage90").round(2).tolist()
+    [0.1, 0.05, 0.0]
+    """
+    v = np.asarray(values, dtype=float)
+    d = direction(metric)
+    if d == "target":
+        return np.abs(v - target(metric))
+    return -v if d == "higher" else v
 
 
 # --------------------------------------------------------------------------------------- bootstrap
@@ -271,11 +317,6 @@ def holm(p_values: Sequence[float] | np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------------------- ranks
-def _rank_keys(values: np.ndarray, metric: str) -> np.ndarray:
-    """Values turned so that smaller is better."""
-    return -values if direction(metric) == "higher" else values
-
-
 def ranks(means: Mapping[str, float], metric: str) -> dict[str, float]:
     """Rank of each configuration: 1 = best by :func:`direction`, ties share the average rank, NaN last.
 
@@ -291,7 +332,7 @@ def ranks(means: Mapping[str, float], metric: str) -> dict[str, float]:
     ok = ~np.isnan(v)
     r = np.full(len(v), (ok.sum() + 1 + len(v)) / 2.0)     # NaN: tied among themselves, after the rest
     if ok.any():
-        r[ok] = stats.rankdata(_rank_keys(v[ok], metric), method="average")
+        r[ok] = stats.rankdata(rank_keys(v[ok], metric), method="average")
     return {k: float(x) for k, x in zip(names, r)}
 
 
@@ -354,7 +395,7 @@ def friedman_nemenyi(scores: pd.DataFrame, metric: str, *, alpha: float = 0.05) 
         bad = x.isna().sum()
         raise ValueError(f"scores has NaN (per configuration: {bad[bad > 0].to_dict()}); a configuration "
                          "needs a value on every data set to be ranked")
-    keys = _rank_keys(x.to_numpy(), metric)                                   # (N, k), smaller is better
+    keys = rank_keys(x.to_numpy(), metric)                                   # (N, k), smaller is better
     row_ranks = stats.rankdata(keys, method="average", axis=1)                 # (N, k)
     avg = pd.Series(row_ranks.mean(axis=0), index=x.columns, name="avg_rank").sort_values(kind="stable")
     notes = []

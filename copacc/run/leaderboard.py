@@ -28,10 +28,18 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from copacc.evaluate.leaderboard import DEFAULT_METRICS, Board, build_board, decomposes, to_markdown
-from copacc.evaluate.statistics import direction, plot_critical_difference
+from copacc.evaluate.leaderboard import (
+    CALIBRATION_METRICS,
+    DEFAULT_METRICS,
+    Board,
+    build_board,
+    decomposes,
+    to_markdown,
+)
+from copacc.evaluate.statistics import better, plot_critical_difference
 
-__all__ = ["Selection", "select_runs", "make_board", "write_board", "log_sweep_board", "slug", "DEFAULT_METRICS"]
+__all__ = ["Selection", "select_runs", "make_board", "write_board", "log_sweep_board", "slug", "DEFAULT_METRICS",
+           "CALIBRATION_METRICS"]
 
 _log = logging.getLogger("copacc.leaderboard")
 
@@ -136,7 +144,7 @@ def _figures(board: Board, sel: Selection, out: Path) -> list[Path]:
     for m in board.metrics:
         if f"{m} low" in board.table:
             paths.append(plots.plot_intervals(board.table, m, board.reference, out / f"intervals_{slug(m)}.png",
-                                              direction(m)))
+                                              better(m)))
     for m, fr in board.friedman.items():
         paths += plot_critical_difference(fr, out / f"cd_{slug(m)}.png", title=f"critical difference, {m}")[:1]
     # the same test events predicted by every configuration, on the first data set, first repeat

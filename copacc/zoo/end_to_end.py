@@ -22,6 +22,16 @@ the drivers' acceleration peaks. These are those baselines, as ProfilePredictors
 :class:`~copacc.zoo.mlp_profile.MlpProfile`
     A torch MLP (in :mod:`copacc.zoo.mlp_profile`, so that this module does not import torch).
 
+**Predictive distributions.** The three point models here return, from ``predict_dist(X)``
+(:class:`~copacc.zoo.distribution.ProfileDistribution`), one documented homoscedastic Gaussian per
+event: mean ``predict(x)``, per-point standard deviation ``loo_std_`` — the RMS over the training
+events of their exact **leave-one-out** residuals (closed forms, no refits: the mean's
+``(a_i − ā) N/(N − 1)``, ridge's ``e_i / (1 − h_ii)`` with the hat matrix's leverages, kNN's
+prediction from the neighbours other than the event itself). Out of sample, unlike the training
+residuals (zero for a distance-weighted kNN). The same spread for every context: a residual
+spread, not a model of where the prediction is uncertain. The null model's distribution is the
+training profiles' own (climatology: the reference a CRPS skill score is measured against).
+
 Every model standardises the context first (the 11 features have different units: m/s, m, s), and
 everything is learnt from the data given to ``fit`` only (so a cross-validation fold stays leak-free).
 
@@ -42,17 +52,37 @@ import numpy as np
 from sklearn.linear_model import Ridge
 from sklearn.neighbors import KNeighborsRegressor
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted
 
 from copacc.zoo._params import check_choice, check_int_param, check_real_param
 from copacc.zoo.base import BaseProfilePredictor
+from copacc.zoo.distribution import PredictiveDistributionMixin, ProfileDistribution, gaussian
 
 __all__ = ["MeanProfile", "RidgeProfile", "KnnProfile"]
+
+
+def _loo_std(R: np.ndarray) -> np.ndarray:
+    """RMS over events of leave-one-out residuals (N', L) -> (L,), m/s²; NaN without any."""
+    if len(R) == 0:
+        return np.full(R.shape[1], np.nan)
+    return np.maximum(np.sqrt(np.mean(R ** 2, axis=0)), 1e-9)
+
+
+class _LooGaussian(PredictiveDistributionMixin):
+    """``predict_dist``: N(predict(x), loo_std_²) per point (see the module docstring)."""
+
+    def _predict_dist(self, X: np.ndarray) -> ProfileDistribution:
+        check_is_fitted(self, "loo_std_")
+        if not np.isfinite(self.loo_std_).all():
+            raise ValueError(f"{type(self).__name__}: no leave-one-out residuals (fitted on {self.n_train_} "
+                             f"event(s)): no predictive distribution")
+        return gaussian(np.asarray(self._predict(X), float), self.loo_std_)
 
 # --------------------------------------------------------------------------------------------------
 # the null model, ridge, kNN
 # --------------------------------------------------------------------------------------------------
 
-class MeanProfile(BaseProfilePredictor):
+class MeanProfile(_LooGaussian, BaseProfilePredictor):
     """The null model: predicts the mean training profile for every context.
 
     Any model that does not beat it has learnt nothing from the context.
@@ -61,6 +91,8 @@ class MeanProfile(BaseProfilePredictor):
     ----------
     mean_ : ndarray of shape (L,)
         Mean training profile (m/s²).
+    loo_std_ : ndarray of shape (L,)
+        RMS leave-one-out residual per point (m/s²), the spread of ``predict_dist``.
 
     Examples
     --------
@@ -70,6 +102,8 @@ class MeanProfile(BaseProfilePredictor):
     array([[1., 2.],
            [1., 2.],
            [1., 2.]])
+    >>> m.loo_std_.tolist()                                      # |a_i − ā| N/(N − 1)
+    [2.0, 2.0]
     """
 
     def __init__(self) -> None:
@@ -77,6 +111,9 @@ class MeanProfile(BaseProfilePredictor):
 
     def _fit(self, X: np.ndarray, A: np.ndarray) -> MeanProfile:
         self.mean_ = A.mean(axis=0)                              # (L,)
+        N = len(A)
+        self.n_train_ = N
+        self.loo_std_ = _loo_std((A - self.mean_) * (N / (N - 1)) if N > 1 else A[:0])   # (L,)
         return self
 
     def _predict(self, X: np.ndarray) -> np.ndarray:
@@ -88,7 +125,7 @@ class MeanProfile(BaseProfilePredictor):
         return tags
 
 
-class RidgeProfile(BaseProfilePredictor):
+class RidgeProfile(_LooGaussian, BaseProfilePredictor):
     """Multi-output ridge regression ``a = W x_std + b`` on the standardised context.
 
     One ridge problem per profile point, all sharing ``alpha``; the penalty acts on the
@@ -105,6 +142,10 @@ class RidgeProfile(BaseProfilePredictor):
         Context standardisation, from the training data.
     ridge_ : Ridge
         The fitted multi-output ridge; ``ridge_.coef_`` is (L, F) in m/s² per standard deviation.
+    loo_std_ : ndarray of shape (L,)
+        RMS leave-one-out residual per point (m/s²): ``e_i / (1 − h_ii)``, with the leverages of the
+        ridge hat matrix (intercept unpenalised, the scaler held fixed); events of leverage 1 have no
+        such residual and are left out.
 
     Examples
     --------
@@ -121,14 +162,22 @@ class RidgeProfile(BaseProfilePredictor):
     def _fit(self, X: np.ndarray, A: np.ndarray) -> RidgeProfile:
         alpha = check_real_param("alpha", self.alpha, 0.0)
         self.scaler_ = StandardScaler().fit(X)
-        self.ridge_ = Ridge(alpha=alpha).fit(self.scaler_.transform(X), A)
+        Xs = self.scaler_.transform(X)                           # (N, F)
+        self.ridge_ = Ridge(alpha=alpha).fit(Xs, A)
+        Xc = Xs - Xs.mean(axis=0)
+        G = np.linalg.pinv(Xc.T @ Xc + alpha * np.eye(Xs.shape[1]))                 # (F, F)
+        h = 1.0 / len(X) + np.einsum("if,fg,ig->i", Xc, G, Xc)                     # (N,) leverages
+        ok = h < 1.0 - 1e-9
+        e = A - self.ridge_.predict(Xs).reshape(A.shape)                            # (N, L)
+        self.n_train_ = len(X)
+        self.loo_std_ = _loo_std(e[ok] / (1.0 - h[ok, None]))
         return self
 
     def _predict(self, X: np.ndarray) -> np.ndarray:
         return self.ridge_.predict(self.scaler_.transform(X)).reshape(len(X), -1)   # (M, L)
 
 
-class KnnProfile(BaseProfilePredictor):
+class KnnProfile(_LooGaussian, BaseProfilePredictor):
     """k-nearest-neighbour regression on the standardised context: the (weighted) mean profile of
     the k training events with the closest context (Euclidean distance in standard deviations).
 
@@ -145,6 +194,9 @@ class KnnProfile(BaseProfilePredictor):
         Neighbours actually used, ``min(n_neighbors, N)``.
     scaler_ : StandardScaler
     knn_ : KNeighborsRegressor
+    loo_std_ : ndarray of shape (L,)
+        RMS leave-one-out residual per point (m/s²): each training event predicted from its
+        ``min(n_neighbors, N − 1)`` nearest *other* events, with the same weights.
 
     Examples
     --------
@@ -165,9 +217,34 @@ class KnnProfile(BaseProfilePredictor):
         weights = check_choice("weights", self.weights, ("distance", "uniform"))
         self.n_neighbors_ = min(k, len(X))
         self.scaler_ = StandardScaler().fit(X)
-        self.knn_ = KNeighborsRegressor(n_neighbors=self.n_neighbors_, weights=weights).fit(
-            self.scaler_.transform(X), A)
+        Xs = self.scaler_.transform(X)
+        self.knn_ = KNeighborsRegressor(n_neighbors=self.n_neighbors_, weights=weights).fit(Xs, A)
+        self.n_train_ = len(X)
+        self.loo_std_ = _loo_std(_knn_loo_residuals(self.knn_, Xs, A, min(k, len(X) - 1), weights))
         return self
 
     def _predict(self, X: np.ndarray) -> np.ndarray:
         return self.knn_.predict(self.scaler_.transform(X)).reshape(len(X), -1)     # (M, L)
+
+
+def _knn_loo_residuals(knn: KNeighborsRegressor, Xs: np.ndarray, A: np.ndarray, k: int,
+                       weights: str) -> np.ndarray:
+    """Leave-one-out residuals (N, L) of a kNN regression: each row from its k nearest other rows,
+    weighted as the regressor weighs (inverse distance, an exact match taking all the weight)."""
+    N = len(Xs)
+    if k < 1:
+        return A[:0]
+    dist, idx = knn.kneighbors(Xs, n_neighbors=k + 1)            # (N, k + 1), usually itself first
+    keep = idx != np.arange(N)[:, None]
+    keep[keep.all(axis=1), -1] = False                          # itself not among them (ties): drop the farthest
+    dist = dist[keep].reshape(N, k)
+    idx = idx[keep].reshape(N, k)
+    if weights == "uniform":
+        w = np.ones_like(dist)
+    else:
+        with np.errstate(divide="ignore"):
+            w = 1.0 / dist
+        exact = np.isinf(w).any(axis=1)
+        w[exact] = np.isinf(w[exact]).astype(float)
+    pred = np.einsum("nk,nkl->nl", w, A[idx]) / w.sum(axis=1, keepdims=True)    # (N, L)
+    return A - pred

@@ -7,6 +7,12 @@ seeded and deterministic, a validation part of the training data for early stopp
 kept), ``torch.set_num_threads(n_threads)`` during fit/predict and restored afterwards, and one
 :func:`copacc.zoo.monitor.report` per epoch so an Optuna search can prune.
 
+``predict_dist(X)`` (:class:`~copacc.zoo.distribution.ProfileDistribution`, one Gaussian per event)
+is ``predict`` with a **homoscedastic** per-point spread: the RMS of the network's residuals on the
+validation part the early stopping already holds out (``resid_std_``), the same for every context.
+It is a residual spread, not a model of uncertainty (no ensemble, no Gaussian head: both would change
+``predict`` or multiply the fit time); see :class:`MlpProfile`.
+
 Examples
 --------
 >>> import numpy as np
@@ -16,6 +22,9 @@ Examples
 >>> mlp = MlpProfile(hidden=(16,), max_epochs=5, random_state=0).fit(X, A)
 >>> mlp.predict(X[:3]).shape, mlp.n_epochs_
 ((3, 20), 5)
+>>> d = mlp.predict_dist(X[:3])
+>>> d.C, mlp.resid_source_, bool(np.allclose(d.mean(), mlp.predict(X[:3])))
+(1, 'validation', True)
 """
 
 from __future__ import annotations
@@ -28,10 +37,12 @@ from typing import Any, ClassVar
 import numpy as np
 import torch
 from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted
 from torch import nn
 
 from copacc.zoo._params import check_int_param, check_random_state_param, check_real_param
 from copacc.zoo.base import BaseProfilePredictor
+from copacc.zoo.distribution import PredictiveDistributionMixin, ProfileDistribution, gaussian
 from copacc.zoo.torch_loop import sgd_epoch, torch_fit_session, torch_threads, train_early_stopping
 
 __all__ = ["MlpProfile", "MIN_VAL_EVENTS"]
@@ -53,7 +64,7 @@ def _mlp(n_in: int, hidden: tuple[int, ...], n_out: int) -> nn.Sequential:
     return nn.Sequential(*layers)
 
 
-class MlpProfile(BaseProfilePredictor):
+class MlpProfile(PredictiveDistributionMixin, BaseProfilePredictor):
     """A multilayer perceptron from the standardised context (F,) to the standardised profile (L,).
 
     **Target.** The network outputs all L points of the profile, standardised with a per-point mean
@@ -79,6 +90,13 @@ class MlpProfile(BaseProfilePredictor):
        :func:`copacc.zoo.monitor.report` (the training loss when there is no validation part); the
        weights with the lowest validation loss are kept and training stops after ``patience``
        epochs without improvement.
+
+    **Predictive distribution** (``predict_dist``): ``N(predict(x), resid_std_²)`` per point, with
+    ``resid_std_[l]`` the RMS over the validation events of ``a_l − â_l`` — out of sample for the
+    weights, though the validation part also chose the epoch (early stopping), which makes it slightly
+    optimistic. Without a validation part (N < 5 or ``val_fraction = 0``) it is the RMS of the
+    *training* residuals (``resid_source_ = "train"``, logged as a warning): optimistic. It is
+    homoscedastic: the same spread for every context, so it cannot say where the network is unsure.
 
     Parameters
     ----------
@@ -124,6 +142,10 @@ class MlpProfile(BaseProfilePredictor):
         Rows of the training data in each part.
     seed_ : int
         Seed used.
+    resid_std_ : ndarray of shape (L,)
+        Per-point residual spread of ``predict_dist`` (m/s²).
+    resid_source_ : {"validation", "train"}
+        Which events ``resid_std_`` comes from.
 
     Examples
     --------
@@ -214,6 +236,14 @@ class MlpProfile(BaseProfilePredictor):
                 (lambda: mse(net(x_va), a_va)) if has_val else None, self.max_epochs, self.patience)
 
         net.eval()
+        self.resid_source_ = "validation" if has_val else "train"
+        xr, ar = (x_va, a_va) if has_val else (x_tr, a_tr)
+        with torch_threads(self.n_threads), torch.no_grad():
+            res_std = (ar - net(xr)).numpy() * self.a_scale_                      # (n, L) m/s²
+        self.resid_std_ = np.maximum(np.sqrt(np.mean(res_std ** 2, axis=0)), 1e-9)  # (L,)
+        if not has_val:
+            _log.warning("MlpProfile: no validation part (N = %d, val_fraction = %g): predict_dist's spread "
+                         "comes from the training residuals (optimistic)", N, self.val_fraction)
         self.module_ = net
         self.n_epochs_ = res.n_epochs
         self.best_epoch_ = res.best_epoch
@@ -229,3 +259,7 @@ class MlpProfile(BaseProfilePredictor):
         with torch_threads(getattr(self, "n_threads", 1)), torch.no_grad():
             out = self.module_(xt).numpy()                                      # (M, L)
         return out * self.a_scale_ + self.a_mean_
+
+    def _predict_dist(self, X: np.ndarray) -> ProfileDistribution:
+        check_is_fitted(self, "resid_std_")
+        return gaussian(self._predict(X), self.resid_std_)       # (M, 1, L)

@@ -16,6 +16,13 @@ the paper's), or the classifier-probability-weighted mixture ``Σ_k p_k(x) (a*_k
 (``prediction="soft"``: the expected profile under the classifier's belief, which hedges between
 clusters where the context is ambiguous instead of committing to one centroid).
 
+``predict_dist(X)`` is the predictive distribution (:class:`~copacc.zoo.distribution.ProfileDistribution`):
+the mixture over the classifier's clusters with weights ``p_k(x)`` (``predict_proba``), component
+means ``a*_k + r̂(x, k)`` and per-cluster, per-point standard deviations ``resid_std_`` (K, L) — the
+within-cluster spread of the training profiles around their centroid (see
+:class:`HybridProfilePredictor`). Its mean is the ``prediction="soft"`` profile whatever
+``prediction`` is; ``predict`` is not changed by it.
+
 A classifier that reads the raw pre-manoeuvre signals (tag ``input = "windows"``, e.g. the
 ROCKET-family classifier) gets the EventSet's context windows, passed as ``windows=`` (N, C, T) to
 ``fit`` and every predict method; the decoder always reads the 11 context features. ``predict_centroid``
@@ -35,6 +42,9 @@ Examples
 ...                            CentroidDecoder()).fit(X, A)
 >>> p.predict(X).shape, p.k_
 ((40, 8), 2)
+>>> d = p.predict_dist(X[:2])
+>>> (d.M, d.C, d.L), d.weights.round(2).tolist()
+((2, 2, 8), [[1.0, 0.0], [1.0, 0.0]])
 """
 
 from __future__ import annotations
@@ -48,6 +58,7 @@ from sklearn.model_selection import StratifiedKFold, cross_val_predict
 from sklearn.utils.validation import check_is_fitted
 
 from copacc.zoo.base import BaseProfilePredictor, check_inputs, input_kind
+from copacc.zoo.distribution import PredictiveDistributionMixin, ProfileDistribution
 
 __all__ = ["HybridProfilePredictor", "check_inputs", "check_windows", "selector_for"]
 
@@ -80,7 +91,7 @@ def selector_for(k_selection: Any, clusterer: Any) -> Any:
     return ks
 
 
-class HybridProfilePredictor(BaseProfilePredictor):
+class HybridProfilePredictor(PredictiveDistributionMixin, BaseProfilePredictor):
     """CoP-ACC: clusterer + K selection + classifier + residual decoder (see module docstring).
 
     Parameters
@@ -98,6 +109,25 @@ class HybridProfilePredictor(BaseProfilePredictor):
     prediction : {"hard", "soft"}
         ``hard``: centroid + residual of the classifier's label (the paper); ``soft``: the mixture of
         every cluster's centroid + residual weighted by the classifier's probabilities.
+
+    Notes
+    -----
+    **Residual spread of the predictive distribution.** Component k of ``predict_dist`` has the
+    per-point standard deviation ``resid_std_[k]``: with ``R = a − a*`` the training residuals of the
+    n_k events the decoder is trained on with label k,
+    ``resid_std_[k, l]² = (1 + 1/n_k) Σ_i R_il² / (n_k − 1)`` — the predictive variance of a new member
+    of cluster k around a centroid estimated from n_k members (the centroid-only model's error, with
+    the usual small-sample corrections). It ignores what the decoder explains, so it is
+    *conservative* (too wide by what the decoder gains, e.g. a decoder/centroid MSE ratio of 0.8 makes
+    it ~10 % too wide). The alternatives were worse: the spread of R around the decoder's in-sample fit
+    is optimistic for a CNN that fits its training residuals closely, and out-of-fold decoder residuals
+    cost extra decoder fits (the CNN fit dominates ``fit`` and stays one fit). A cluster with fewer than
+    two such events takes the pooled spread of all residuals, ``Σ_i R_il² / (N − K)``.
+
+    Attributes
+    ----------
+    resid_std_ : ndarray of shape (K, L)
+        Per-cluster, per-point residual spread of ``predict_dist`` (m/s²; see Notes).
     """
 
     _tags: ClassVar[dict[str, Any]] = {"family": "hybrid"}
@@ -185,7 +215,28 @@ class HybridProfilePredictor(BaseProfilePredictor):
         R = A - self.centroids_[dec_labels]                       # (N, L)
         self.decoder_ = clone(self.decoder).fit(X, R, labels=dec_labels)
         self.timings_["decoder_s"] = time.perf_counter() - t
+        self.resid_std_ = _residual_spread(R, dec_labels, self.k_)  # (K, L)
         return self
+
+    def _predict_dist(self, X: np.ndarray, windows: Any = None, labels: Any = None) -> ProfileDistribution:
+        """The mixture over the classifier's clusters; with ``labels`` (M,) (e.g. oracle ones) one
+        component per event, at its label."""
+        check_is_fitted(self, "resid_std_")
+        M = len(X)
+        if labels is not None:
+            lab = np.asarray(labels, int)
+            if lab.shape != (M,) or lab.min(initial=0) < 0 or lab.max(initial=0) >= self.k_:
+                raise ValueError(f"labels must be (N,) = ({M},) integers in [0, {self.k_ - 1}]")
+            means = self.centroids_[lab] + np.asarray(self.decoder_.predict(X, labels=lab)).reshape(M, -1)
+            return ProfileDistribution(np.ones((M, 1)), means[:, None, :], self.resid_std_[lab][:, None, :])
+        P = np.asarray(self.classifier_.predict_proba(self._clf_input(X, windows)), float)   # (M, K') over classes_
+        classes = np.asarray(self.classifier_.classes_, int)
+        means = np.empty((M, len(classes), self.centroids_.shape[1]))                         # (M, K', L)
+        for j, k in enumerate(classes):
+            means[:, j] = self.centroids_[k] + np.asarray(
+                self.decoder_.predict(X, labels=np.full(M, k))).reshape(M, -1)
+        stds = np.broadcast_to(self.resid_std_[classes][None], means.shape)                 # (M, K', L)
+        return ProfileDistribution(P, means, stds)
 
     def predict_labels(self, X: Any, windows: Any = None) -> np.ndarray:
         """The classifier's cluster labels (N,)."""
@@ -225,3 +276,25 @@ class HybridProfilePredictor(BaseProfilePredictor):
             return out                                                          # (M, L)
         lab = np.asarray(self.classifier_.predict(Xc), int)
         return self.centroids_[lab] + np.asarray(self.decoder_.predict(X, labels=lab)).reshape(len(X), -1)
+
+
+def _residual_spread(R: np.ndarray, labels: np.ndarray, k: int) -> np.ndarray:
+    """Per-cluster, per-point predictive spread of a new member around its centroid (K, L), m/s²:
+    ``sqrt((1 + 1/n_k) Σ_i R_il² / (n_k − 1))`` over the n_k residuals of label k; the pooled
+    ``sqrt(Σ_i R_il² / (N − K))`` for a label with fewer than two (see HybridProfilePredictor's Notes).
+
+    Examples
+    --------
+    >>> R = np.array([[1.0], [-1.0], [2.0], [-2.0]])
+    >>> _residual_spread(R, np.array([0, 0, 1, 1]), 2).round(4).tolist()    # sqrt(1.5 * 2), sqrt(1.5 * 8)
+    [[1.7321], [3.4641]]
+    """
+    N, L = R.shape
+    pooled = np.sqrt((R ** 2).sum(axis=0) / max(N - k, 1))       # (L,)
+    out = np.tile(pooled, (k, 1))                                # (K, L)
+    for m in range(k):
+        Rm = R[labels == m]
+        n = len(Rm)
+        if n >= 2:
+            out[m] = np.sqrt((1.0 + 1.0 / n) * (Rm ** 2).sum(axis=0) / (n - 1))
+    return np.maximum(out, 1e-9)

@@ -8,6 +8,14 @@ PCA of the training profiles (``_fit_pca``) and map the predicted scores back by
 The point regressors (mean, ridge, kNN) are in :mod:`copacc.zoo.end_to_end`; this module does not
 import torch.
 
+Both return a predictive distribution (``predict_dist(X) ->``
+:class:`~copacc.zoo.distribution.ProfileDistribution`) from their posteriors: the predictive
+variance of the standardised scores, mapped through the score scaler and the PCA to a variance per
+profile point (``var_l = Σ_ij W_il S_ij W_jl`` with ``W = diag(scale) components``, S the scores'
+covariance), plus the variance the PCA truncation leaves (``trunc_var_``: the per-point mean square
+of the training profiles' reconstruction residual, which no component models). Each component of
+the result is independent across points given the component (see :mod:`copacc.zoo.distribution`).
+
 :class:`GprProfile`
     Gaussian process regression (ARD RBF kernel), one GP per PCA component.
 :class:`GmrProfile`
@@ -45,6 +53,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from copacc.zoo._params import check_choice, check_int_param, check_random_state_param, check_real_param
 from copacc.zoo.base import BaseProfilePredictor, check_inputs
+from copacc.zoo.distribution import PredictiveDistributionMixin, ProfileDistribution, gaussian
 
 __all__ = ["GprProfile", "GmrProfile"]
 
@@ -62,11 +71,23 @@ def _fit_pca(A: np.ndarray, n_components: int) -> tuple[PCA, np.ndarray, Standar
     return pca, scores, scaler, scaler.transform(scores)
 
 
+def _truncation_variance(pca: PCA, A: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """Per-point mean square of the training profiles' PCA reconstruction residual (L,), (m/s²)²."""
+    R = A - pca.inverse_transform(scores)                        # (N, L), column means 0
+    return np.mean(R ** 2, axis=0)
+
+
+def _score_map(pca: PCA, score_scaler: StandardScaler) -> np.ndarray:
+    """W (P, L): profile = pca.mean_ + z_std @ W + score mean term, so a score covariance S maps to
+    the per-point variance ``einsum("il,ij,jl->l", W, S, W)``."""
+    return pca.components_ * score_scaler.scale_[:, None]
+
+
 # --------------------------------------------------------------------------------------------------
 # Gaussian process regression on a PCA basis
 # --------------------------------------------------------------------------------------------------
 
-class GprProfile(BaseProfilePredictor):
+class GprProfile(PredictiveDistributionMixin, BaseProfilePredictor):
     """Gaussian process regression of the profile's PCA scores on the standardised context.
 
     The profiles are projected on their first ``n_components`` principal components
@@ -75,6 +96,12 @@ class GprProfile(BaseProfilePredictor):
     length scale per context feature (automatic relevance determination) and a noise level, all
     fitted by maximising the log marginal likelihood. The prediction is the inverse PCA of the
     posterior means.
+
+    **Predictive distribution** (``predict_dist``, one Gaussian per event): each GP's predictive
+    standard deviation (``return_std=True``: the posterior of the latent function *plus* the fitted
+    white noise, i.e. the spread of a new profile's score, not only of its mean), the P GPs taken as
+    independent, mapped to the per-point variance ``var_l = Σ_j (components_jl · scale_j)² s_j²``,
+    plus the PCA truncation variance ``trunc_var_``. Its mean is ``predict``.
 
     **Why PCA.** A scikit-learn GPR on 100 outputs shares one kernel among them anyway, so it cannot
     learn anything per profile point; the profiles are smooth, so a few components hold nearly all
@@ -111,6 +138,8 @@ class GprProfile(BaseProfilePredictor):
         Standardisation of the PCA scores.
     gprs_ : list of GaussianProcessRegressor
         One fitted GP per component; ``gprs_[j].kernel_`` holds its fitted hyperparameters.
+    trunc_var_ : ndarray of shape (L,)
+        Per-point variance the PCA truncation leaves in the training profiles, (m/s²)².
 
     Examples
     --------
@@ -121,6 +150,9 @@ class GprProfile(BaseProfilePredictor):
     >>> gpr = GprProfile(n_components=2, random_state=0).fit(X, A)
     >>> float(np.abs(gpr.predict(X) - A).max()) < 0.05
     True
+    >>> d = gpr.predict_dist(X[:3])
+    >>> d.C, bool(np.allclose(d.mean(), gpr.predict(X[:3]))), bool((d.stds > 0).all())
+    (1, True, True)
     """
 
     _tags: ClassVar[dict[str, Any]] = {"cost": "slow"}
@@ -151,7 +183,8 @@ class GprProfile(BaseProfilePredictor):
         self.n_components_ = min(P, N, L)
         self.scaler_ = StandardScaler().fit(X)
         Xs = self.scaler_.transform(X)                           # (N, F)
-        self.pca_, _, self.score_scaler_, Z = _fit_pca(A, self.n_components_)   # Z (N, P)
+        self.pca_, scores, self.score_scaler_, Z = _fit_pca(A, self.n_components_)   # Z (N, P)
+        self.trunc_var_ = _truncation_variance(self.pca_, A, scores)   # (L,)
         self.gprs_ = []
         for j in range(self.n_components_):
             gpr = GaussianProcessRegressor(kernel=self._kernel(X.shape[1]), normalize_y=False,
@@ -169,6 +202,17 @@ class GprProfile(BaseProfilePredictor):
         Xs = self.scaler_.transform(X)                           # (M, F)
         Z = np.column_stack([g.predict(Xs) for g in self.gprs_])  # (M, P) standardised scores
         return self.pca_.inverse_transform(self.score_scaler_.inverse_transform(Z))  # (M, L)
+
+    def _predict_dist(self, X: np.ndarray) -> ProfileDistribution:
+        check_is_fitted(self, "trunc_var_")
+        Xs = self.scaler_.transform(X)                           # (M, F)
+        out = [g.predict(Xs, return_std=True) for g in self.gprs_]
+        Z = np.column_stack([m for m, _ in out])                 # (M, P) standardised scores
+        S = np.column_stack([s for _, s in out])                 # (M, P) their predictive stds
+        mean = self.pca_.inverse_transform(self.score_scaler_.inverse_transform(Z))   # (M, L)
+        W = _score_map(self.pca_, self.score_scaler_)            # (P, L)
+        var = (S ** 2) @ (W ** 2) + self.trunc_var_              # (M, L), independent GPs
+        return gaussian(mean, np.sqrt(var))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -191,7 +235,7 @@ def _full_covariances(gmm: GaussianMixture) -> np.ndarray:
     return np.stack([ck * np.eye(D) for ck in c])               # spherical
 
 
-class GmrProfile(BaseProfilePredictor):
+class GmrProfile(PredictiveDistributionMixin, BaseProfilePredictor):
     """Gaussian mixture regression (Lefèvre et al. 2016): a GMM on the joint (context, profile) space,
     predicted as the conditional expectation of the profile given the context.
 
@@ -209,6 +253,12 @@ class GmrProfile(BaseProfilePredictor):
     model produce distinct peaks a single linear map cannot. With ``covariance_type="diag"`` or
     ``"spherical"`` the cross-covariance is zero and the prediction is a context-weighted mix of
     the components' mean profiles.
+
+    **Predictive distribution** (``predict_dist``): the conditional mixture itself — weights
+    ``w_k(x)``, component means the inverse PCA of ``μ_a,k + Σ_ax,k Σ_xx,k⁻¹ (x − μ_x,k)``, and the
+    conditional covariances ``Σ_aa,k − Σ_ax,k Σ_xx,k⁻¹ Σ_xa,k`` mapped through the score scaler and the
+    PCA to per-point variances, plus the PCA truncation variance ``trunc_var_``: C = ``n_components_``
+    components. Its mean is ``predict``.
 
     Parameters
     ----------
@@ -237,6 +287,8 @@ class GmrProfile(BaseProfilePredictor):
         Standardisation of the PCA scores.
     gmm_ : GaussianMixture
         The joint mixture over ``F + n_pca_`` dimensions (context first).
+    trunc_var_ : ndarray of shape (L,)
+        Per-point variance the PCA truncation leaves in the training profiles, (m/s²)².
 
     Examples
     --------
@@ -248,6 +300,9 @@ class GmrProfile(BaseProfilePredictor):
     >>> gmr = GmrProfile(n_components=2, n_pca=1, random_state=0).fit(x, A)
     >>> np.round(gmr.predict([[-2.0], [2.0]])[:, 10], 1)          # mid-profile, truth -2.0 and 0.0
     array([-2.,  0.])
+    >>> d = gmr.predict_dist([[-2.0], [2.0]])
+    >>> d.C, np.round(d.weights.max(axis=1), 2).tolist(), bool(np.allclose(d.mean(), gmr.predict([[-2.0], [2.0]])))
+    (2, [1.0, 1.0], True)
     """
 
 
@@ -277,7 +332,8 @@ class GmrProfile(BaseProfilePredictor):
             _log.info("GmrProfile: n_components = %d clipped to N = %d training events", K, N)
         self.n_pca_ = min(P, N, L)
         self.scaler_ = StandardScaler().fit(X)
-        self.pca_, _, self.score_scaler_, Z = _fit_pca(A, self.n_pca_)           # Z (N, P)
+        self.pca_, scores, self.score_scaler_, Z = _fit_pca(A, self.n_pca_)      # Z (N, P)
+        self.trunc_var_ = _truncation_variance(self.pca_, A, scores)            # (L,)
         J = np.hstack([self.scaler_.transform(X), Z])            # (N, F + P) joint, standardised
         gmm = GaussianMixture(n_components=self.n_components_, covariance_type=cov_type, reg_covar=reg,
                               random_state=self.random_state)
@@ -332,3 +388,21 @@ class GmrProfile(BaseProfilePredictor):
             cond = self.mu_a_[k] + (Xs - self.mu_x_[k]) @ self.coef_[k].T       # (M, P)
             Z += w[:, k:k + 1] * cond
         return self.pca_.inverse_transform(self.score_scaler_.inverse_transform(Z))   # (M, L)
+
+    def _predict_dist(self, X: np.ndarray) -> ProfileDistribution:
+        check_is_fitted(self, "trunc_var_")
+        Xs = self.scaler_.transform(X)                           # (M, F)
+        F = Xs.shape[1]
+        w = np.exp(self._log_weights(Xs))                        # (M, K)
+        S = _full_covariances(self.gmm_)                         # (K, D, D)
+        W = _score_map(self.pca_, self.score_scaler_)            # (P, L)
+        K = len(self.mu_a_)
+        means = np.empty((len(Xs), K, W.shape[1]))               # (M, K, L)
+        var = np.empty((K, W.shape[1]))                          # (K, L)
+        for k in range(K):
+            cond = self.mu_a_[k] + (Xs - self.mu_x_[k]) @ self.coef_[k].T          # (M, P)
+            means[:, k] = self.pca_.inverse_transform(self.score_scaler_.inverse_transform(cond))
+            cov = S[k, F:, F:] - self.coef_[k] @ S[k, :F, F:]                       # (P, P) Σ_aa − B Σ_xa
+            var[k] = np.einsum("il,ij,jl->l", W, cov, W)
+        std = np.sqrt(np.maximum(var, 0.0) + self.trunc_var_)    # (K, L)
+        return ProfileDistribution(w, means, np.broadcast_to(std, means.shape))

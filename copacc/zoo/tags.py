@@ -19,6 +19,10 @@ Tags
     ``fast`` or ``slow`` (seconds per fit on tiny data: its estimator checks run under ``make test-slow``).
 ``family``
     ProfilePredictors: ``hybrid`` or ``end_to_end`` (``""`` for stages).
+``predict_dist``
+    ProfilePredictors: ``predict_dist(X)`` returns a predictive distribution
+    (:class:`~copacc.zoo.distribution.ProfileDistribution`); set by
+    :class:`~copacc.zoo.distribution.PredictiveDistributionMixin`.
 
 Examples
 --------
@@ -39,7 +43,7 @@ __all__ = ["TAG_DEFAULTS", "THIRD_PARTY", "class_tags", "test_params", "dotted"]
 
 #: the tags of a class that declares none
 TAG_DEFAULTS: Mapping[str, Any] = {"input": "features", "iterative": False, "requires": "", "cost": "fast",
-                                   "family": ""}
+                                   "family": "", "predict_dist": False}
 
 #: classes from other packages used as zoo members: (tags, test parameters)
 THIRD_PARTY: Mapping[str, tuple[Mapping[str, Any], Mapping[str, Any]]] = {
