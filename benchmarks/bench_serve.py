@@ -10,7 +10,8 @@ ONNX Runtime each limited to one):
 * **naive**: ``model.predict(x[None, :])``, the scikit-learn-style call on one context;
 * **onnx**: :meth:`copacc.export.runtime.OnnxProfilePredictor.predict_one` on the exported graph.
 
-Latency: ``--calls`` calls after ``--warmup`` warm-up calls, the contexts cycling over all events;
+Latency: ``--calls`` naive / ``--onnx-calls`` exported calls after ``--warmup`` warm-up calls (the
+exported path first, then the naive call), the contexts cycling over all events;
 p50 / p99 of the wall time per call. Batch: one call on ``--batch`` contexts (the events tiled), time
 per event. The largest |onnx - naive| over all events is printed beside. For the hybrid, the graph
 is also cut into its stages (an empty graph: the per-call overhead; the classifier; the decoder)
@@ -58,15 +59,19 @@ def _batch(fn, X: np.ndarray) -> float:
 
 def _stages(model, xs: np.ndarray, calls: int, warmup: int) -> list[dict[str, object]]:
     """The hybrid's graph cut into stages: p50 single-context latency of each as its own graph."""
+    import onnx
+
     from copacc.export import onnx_export as E
     from copacc.export.graph import Graph
-    from copacc.export.runtime import session
+    from copacc.export.runtime import OnnxProfilePredictor, session
 
     def graph(build) -> float:
         g = Graph()
         x = g.input(E.INPUT, np.float64, model.n_features_in_)
-        s = session(g.model([build(g, x)], [E.OUTPUT]))
-        return _latency(lambda c: s.run(None, {E.INPUT: c.reshape(1, -1)}), xs, calls, warmup)[0]
+        m = g.model([build(g, x)], [E.OUTPUT])
+        width = int(session(m).run(None, {E.INPUT: xs[:1]})[0].shape[1])
+        onnx.helper.set_model_props(m, {"copacc.n_features": str(model.n_features_in_), "copacc.L": str(width)})
+        return _latency(OnnxProfilePredictor(m).predict_one, xs, calls, warmup)[0]     # as the fast path calls it
 
     def label_as_profile(g, x):
         lab = E._classifier_label(g, x, model.classifier_, model.n_features_in_, model.k_)
@@ -85,7 +90,8 @@ def _stages(model, xs: np.ndarray, calls: int, warmup: int) -> list[dict[str, ob
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--calls", type=int, default=300)
+    ap.add_argument("--calls", type=int, default=300, help="single-context calls of the naive predict")
+    ap.add_argument("--onnx-calls", type=int, default=3000, help="single-context calls of the exported path")
     ap.add_argument("--warmup", type=int, default=50)
     ap.add_argument("--batch", type=int, default=10_000)
     ap.add_argument("--models", nargs="+", default=list(MODELS))
@@ -117,31 +123,36 @@ def main() -> None:
             mcfg = cfg.model if name == "hybrid" else compose("config", overrides=[f"model={name}"]).model
             with threadpool_limits(limits=1):
                 model = instantiate(mcfg).fit(X[tr], A[tr])
+                try:
+                    fast = OnnxProfilePredictor(to_onnx(model))
+                except NotExportable as e:
+                    fast, why = None, str(e).split(" (")[0]
+                if fast is not None:       # the exported path first, then the naive call: one after the other
+                    onnx = _latency(fast.predict_one, xs, args.onnx_calls, args.warmup)
+                    onnx_batch = _batch(fast.predict, Xb)
                 naive = _latency(lambda x, m=model: m.predict(x[None, :]), xs, args.calls, args.warmup)
                 naive_batch = _batch(model.predict, Xb)
             row = {"model": name, "train events": len(tr), "naive p50": f"{naive[0] * 1e3:.3g} ms",
                    "naive p99": f"{naive[1] * 1e3:.3g} ms", "naive batch / event": f"{naive_batch * 1e6:.3g} µs"}
-            try:
-                fast = OnnxProfilePredictor(to_onnx(model))
-            except NotExportable as e:
+            if fast is None:
                 rows.append({**row, "onnx p50": "not exported", "onnx p99": "", "speed-up p50": "",
-                             "onnx batch / event": "", "max abs diff (m/s²)": str(e).split(" (")[0]})
+                             "onnx batch / event": "", "max abs diff (m/s²)": why})
                 continue
-            onnx = _latency(fast.predict_one, xs, args.calls, args.warmup)
-            onnx_batch = _batch(fast.predict, Xb)
             diff = float(np.abs(fast.predict(es.contexts) - model.predict(es.contexts)).max())
             rows.append({**row, "onnx p50": f"{onnx[0] * 1e6:.3g} µs", "onnx p99": f"{onnx[1] * 1e6:.3g} µs",
                          "speed-up p50": f"{naive[0] / onnx[0]:.0f}×", "onnx batch / event": f"{onnx_batch * 1e6:.3g} µs",
                          "max abs diff (m/s²)": f"{diff:.2g}"})
             if name == "hybrid":
-                stages = _stages(model, xs, args.calls, args.warmup)
+                with threadpool_limits(limits=1):
+                    stages = _stages(model, xs, args.onnx_calls, args.warmup)
             print(rows[-1], flush=True)
     stamp = time.strftime("%Y-%m-%d")
     append_rows("serve", [{"date": stamp, **r} for r in rows])
     table = markdown(rows)
     print(table)
-    body = (f"Measured by `python benchmarks/bench_serve.py` ({stamp}, this 2-core machine, one thread, "
-            f"{args.calls} single-context calls after {args.warmup} warm-up calls, batch of {args.batch}; "
+    body = (f"Measured by `python benchmarks/bench_serve.py` ({stamp}, this 2-core machine, one thread; "
+            f"single-context latency over {args.calls} naive / {args.onnx_calls} exported calls after {args.warmup} "
+            f"warm-up calls, contexts cycling over all events; batch of {args.batch}; "
             f"models fitted on the paper split's {len(tr)} training events of the default twin):\n\n" + table)
     if stages:
         st = markdown(stages)

@@ -181,10 +181,13 @@ def _one_hot(g: Graph, label: str, classes: np.ndarray) -> str:
     return g.node("Cast", [eq], to=TensorProto.DOUBLE)
 
 
-def _decoder_residual(g: Graph, x: str, label: str, dec: Any, n_clusters: int) -> str:
-    """The decoder's residual (N, L) float64 for contexts x (N, F) and cluster labels (N,)."""
-    import torch
+def _decoder_residual(g: Graph, x: str, label: str, dec: Any, n_clusters: int,
+                      offset: list[np.ndarray] | None = None) -> str:
+    """The decoder's residual (N, L) float64 for contexts x (N, F) and cluster labels (N,).
 
+    With ``offset`` (a list), a constant (L,) part of the residual may be left out of the graph and
+    appended to it instead, for the caller to fold into its centroids.
+    """
     from copacc.zoo.basic_decoders import CentroidDecoder, MlpDecoder, RidgeDecoder
     from copacc.zoo.decoders import Cnn1dDecoder
 
@@ -206,14 +209,57 @@ def _decoder_residual(g: Graph, x: str, label: str, dec: Any, n_clusters: int) -
         missing = sorted(set(range(n_clusters)) - set(classes.tolist()))
         if missing:
             raise NotExportable(f"decoder Cnn1dDecoder never saw cluster(s) {missing}")
-        lut = g.const(np.searchsorted(classes, np.arange(n_clusters)))           # cluster id -> embedding row
-        idx = g.node("Gather", [lut, label], axis=0)                            # (N,)
-        xs = g.node("Cast", [_standardise(g, x, dec.scaler_)], to=TensorProto.FLOAT)
-        ex = (torch.zeros(2, F, dtype=torch.float32), torch.zeros(2, dtype=torch.long))
-        r = g.node("Cast", [_torch_part(g, dec.module_, ex, [xs, idx], "decoder")], to=TensorProto.DOUBLE)
-        return g.node("Add", [g.node("Mul", [r, g.const(dec.r_scale_)]), g.const(dec.r_mean_)])
+        idx = label if np.array_equal(classes, np.arange(n_clusters)) else \
+            g.node("Gather", [g.const(np.searchsorted(classes, np.arange(n_clusters))), label], axis=0)   # (N,)
+        r = g.node("Cast", [_cnn1d(g, g.node("Cast", [x], to=TensorProto.FLOAT), idx, dec)], to=TensorProto.DOUBLE)
+        if offset is None:
+            return g.node("Add", [r, g.const(dec.r_mean_)])
+        offset.append(np.asarray(dec.r_mean_, float))
+        return r
     raise NotExportable(f"decoder {type(dec).__name__} has no ONNX export (exported: CentroidDecoder, "
                         f"RidgeDecoder, MlpDecoder, Cnn1dDecoder)")
+
+
+def _cnn1d(g: Graph, x32: str, idx: str, dec: Any) -> str:
+    """The 1D-CNN decoder written out in float32 from its weights, with its affine maps folded in.
+
+    The module (:class:`copacc.zoo.decoders._Cnn1dNet`) computes ``fc(concat(E[idx], (x - μ) / σ))``
+    then the transposed convolutions, and the decoder rescales by ``r_scale``. Folded here: the
+    standardisation into the first layer's context weights, the embedding into a (K, H) table added
+    to that layer's bias, ``r_scale`` into the last convolution. Returns the residual minus ``r_mean``
+    (N, L) float32 (the caller adds ``r_mean``): one Gather, two Gemm, the convolutions, no Concat,
+    Sub, Div or Mul.
+    """
+    import torch
+
+    net = dec.module_
+    with torch.no_grad():
+        E = net.embedding.weight.double().numpy()                                  # (K, Ed)
+        lin0, lin1 = net.fc[0], net.fc[2]
+        W0, b0 = lin0.weight.double().numpy(), lin0.bias.double().numpy()          # (H, Ed + F), (H,)
+        W1, b1 = lin1.weight.double().numpy(), lin1.bias.double().numpy()          # (C0 L0, H)
+    Ed = E.shape[1]
+    mu, sd = dec.scaler_.mean_, dec.scaler_.scale_
+    Wx = W0[:, Ed:] / sd                                                           # (H, F) on raw contexts
+    table = E @ W0[:, :Ed].T + b0 - W0[:, Ed:] @ (mu / sd)                         # (K, H): embedding + bias
+    f32 = np.float32
+    h = g.node("Gemm", [x32, g.const(Wx.T, f32), g.node("Gather", [g.const(table, f32), idx], axis=0)])
+    h = g.node("Gemm", [g.node("Relu", [h]), g.const(W1.T, f32), g.const(b1, f32)])           # (N, C0 L0)
+    h = g.node("Reshape", [h, g.const([-1, net.c0, net.L0])])                                  # (N, C0, L0)
+    convs = [m for m in net.deconv if isinstance(m, torch.nn.ConvTranspose1d)]
+    for m in net.deconv:
+        if isinstance(m, torch.nn.ReLU):
+            h = g.node("Relu", [h])
+            continue
+        w, b = m.weight.detach().double().numpy(), m.bias.detach().double().numpy()           # (Cin, Cout, k)
+        if m is convs[-1]:
+            w, b = w * dec.r_scale_, b * dec.r_scale_
+        h = g.node("ConvTranspose", [h, g.const(w, f32), g.const(b, f32)], kernel_shape=[m.kernel_size[0]],
+                   strides=[m.stride[0]], pads=[m.padding[0], m.padding[0]], output_padding=[m.output_padding[0]])
+    out = g.node("Reshape", [h, g.const([-1, net.L0 * 2 ** len(convs)])])                     # (N, L0 2^S)
+    if net.L0 * 2 ** len(convs) != net.L:
+        out = g.node("Slice", [out, g.const([0]), g.const([net.L]), g.const([1])])
+    return out
 
 
 def _hybrid(g: Graph, x: str, model: Any) -> str:
@@ -222,8 +268,10 @@ def _hybrid(g: Graph, x: str, model: Any) -> str:
                             f"the paper's)")
     F = model.n_features_in_
     label = _classifier_label(g, x, model.classifier_, F, model.k_)
-    centroid = g.node("Gather", [g.const(model.centroids_), label], axis=0)     # (N, L)
-    return g.node("Add", [centroid, _decoder_residual(g, x, label, model.decoder_, model.k_)])
+    offset: list[np.ndarray] = []
+    residual = _decoder_residual(g, x, label, model.decoder_, model.k_, offset)
+    centroids = model.centroids_ + sum(offset, np.zeros(model.centroids_.shape[1]))    # (K, L), decoder's mean folded in
+    return g.node("Add", [g.node("Gather", [g.const(centroids), label], axis=0), residual])
 
 
 # --------------------------------------------------------------------------------------------------

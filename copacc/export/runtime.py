@@ -73,6 +73,12 @@ class OnnxProfilePredictor:
         self.model_name = meta.get("copacc.model", "")
         self._input = self.session_.get_inputs()[0].name
         self._output = [self.session_.get_outputs()[0].name]
+        # predict_one's buffers, bound once: no input conversion or output allocation per call
+        self._x1 = np.zeros((1, self.n_features_in_))                           # (1, F)
+        self._y1 = np.zeros((1, self.L_))                                       # (1, L)
+        self._binding = self.session_.io_binding()
+        self._binding.bind_ortvalue_input(self._input, ort.OrtValue.ortvalue_from_numpy(self._x1))
+        self._binding.bind_ortvalue_output(self._output[0], ort.OrtValue.ortvalue_from_numpy(self._y1))
 
     def predict(self, X: Any) -> np.ndarray:
         """Profiles (M, L) float64 for contexts (M, F)."""
@@ -84,7 +90,13 @@ class OnnxProfilePredictor:
         return self.session_.run(self._output, {self._input: X})[0]
 
     def predict_one(self, x: np.ndarray) -> np.ndarray:
-        """One profile (L,) for one context (F,) float64 — the single-context call of the ACC loop."""
+        """One profile (L,) for one context (F,) float64 — the single-context call of the ACC loop.
+
+        The context is copied into a buffer bound to the session once (ONNX Runtime's I/O binding),
+        so a call converts and allocates nothing but the returned copy. One instance per thread.
+        """
         if x.shape != (self.n_features_in_,):
             raise ValueError(f"a context must be ({self.n_features_in_},), got shape {x.shape}")
-        return self.session_.run(self._output, {self._input: x.reshape(1, -1)})[0][0]
+        self._x1[0] = x
+        self.session_.run_with_iobinding(self._binding)
+        return self._y1[0].copy()
