@@ -7,6 +7,7 @@ Usage::
     python -m copacc.cli.leaderboard --experiment zoo --parent all     # every finished training run of "zoo"
     python -m copacc.cli.leaderboard --experiment zoo --metrics test/override/mse test/override/corr
     python -m copacc.cli.leaderboard --experiment zoo --calibration    # CRPS, 90 % coverage and width, ...
+    python -m copacc.cli.leaderboard --experiment zoo --champion       # + register the best as copacc-zoo@champion
 
 Reads only the MLflow store (:mod:`copacc.run.leaderboard`); per configuration and metric: the
 estimate with a 95 % bootstrap interval over events (stratified by data set), its rank, the paired
@@ -16,6 +17,9 @@ and figures to ``--out`` (default ``outputs/leaderboard/<experiment>-<sweep id>`
 sweep, logs them to its parent run (``--no-log`` not to). ``--calibration`` ranks the predictive
 distributions instead (:data:`~copacc.evaluate.leaderboard.CALIBRATION_METRICS`: CRPS first, lower
 is better; coverage nearest 0.90 is better); models without ``predict_dist`` have empty cells.
+``--champion`` registers the model of the configuration ranked first (on the first metric, or
+``--champion-metric``) as a new version of ``copacc-<experiment>`` and points the alias ``champion``
+at it (:func:`copacc.run.champion.promote_champion`): ``models:/copacc-<experiment>@champion``.
 """
 
 from __future__ import annotations
@@ -47,6 +51,9 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
     ap.add_argument("--reference", default=None, help="label of the reference configuration (default: paper)")
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--no-log", action="store_true", help="do not log the board to the sweep's parent run")
+    ap.add_argument("--champion", action="store_true",
+                    help="register the best configuration's model as copacc-<experiment>, alias 'champion'")
+    ap.add_argument("--champion-metric", default=None, help="rank the champion on this metric (default: the first)")
     args = ap.parse_args(argv)
     if args.metrics is not None and args.calibration:
         ap.error("--metrics and --calibration are exclusive")
@@ -71,6 +78,14 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
         log_to_run(board, out, sel.parent_run_id)
         print(f"logged to the sweep's parent run {sel.parent_run_id} (artifacts leaderboard/)")
     print(f"written: {out}/leaderboard.{{csv,md,html}} and {out}/figures/")
+    if args.champion:
+        from copacc.run.champion import promote_champion
+        try:
+            champ = promote_champion(board, sel, args.experiment, args.champion_metric)
+        except ValueError as err:
+            sys.exit(f"leaderboard: {err}")
+        print(f"champion: {champ.label} (run {champ.run_id}, {champ.metric} = {champ.value:.4g}) -> "
+              f"{champ.name} version {champ.version}; load it as {champ.uri}")
     return board.table
 
 

@@ -179,9 +179,15 @@ def test_the_leaderboards_champion_is_its_best_configuration(trained) -> None:
     loaded = tracking.load_predictor(champ.uri)
     np.testing.assert_array_equal(loaded.predict(es.contexts),
                                   tracking.load_predictor(f"runs:/{ridge.run_id}/model").predict(es.contexts))
-    # ranked by a metric on which the mean wins (none here: ridge is better on every one), the alias would
-    # move; the mean run exists and is not the champion
     assert mean.run_id != champ.run_id
+    # the command line: a second promotion is a new version, and the alias moves to it
+    from copacc.cli.leaderboard import main
+    main(["--experiment", "t", "--parent", "all", "--metrics", "test/override/mse", "--champion",
+          "--out", str(tmp / "board")])
+    assert str(tracking.alias_version("copacc-t", "champion").version) == str(int(champ.version) + 1)
+    with pytest.raises(SystemExit, match="no ranks for 'test/all/nope'"):
+        main(["--experiment", "t", "--parent", "all", "--metrics", "test/override/mse", "--champion",
+              "--champion-metric", "test/all/nope", "--out", str(tmp / "board")])
 
 
 _FRESH_SCRIPT = """
