@@ -13,7 +13,9 @@ ONNX Runtime each limited to one):
 Latency: ``--calls`` naive / ``--onnx-calls`` exported calls after ``--warmup`` warm-up calls (the
 exported path first, then the naive call), the contexts cycling over all events;
 p50 / p99 of the wall time per call. Batch: one call on ``--batch`` contexts (the events tiled), time
-per event. The largest |onnx - naive| over all events is printed beside. For the hybrid, the graph
+per event. The exported path's calls are also cut into 5 consecutive blocks, whose smallest and largest
+p50 show how much the latency drifts within the run. The largest |onnx - naive| over all events is
+printed beside. For the hybrid, the graph
 is also cut into its stages (an empty graph: the per-call overhead; the classifier; the decoder)
 to show what dominates. Appends to ``benchmarks/results/serve.csv`` and writes the README block
 ``gen:bench-serve``.
@@ -34,8 +36,9 @@ ROOT = Path(__file__).resolve().parents[1]
 MODELS = ("hybrid", "gpr", "gmr", "mlp", "ridge", "mean", "knn")
 
 
-def _latency(fn, xs: np.ndarray, calls: int, warmup: int) -> tuple[float, float]:
-    """p50, p99 in seconds of ``fn(x)`` over ``calls`` contexts cycling through ``xs`` (F,) rows."""
+def _latency(fn, xs: np.ndarray, calls: int, warmup: int, blocks: int = 1) -> tuple[float, float, float, float]:
+    """p50, p99 in seconds of ``fn(x)`` over ``calls`` contexts cycling through ``xs`` (F,) rows, and the
+    smallest and largest p50 of ``blocks`` equal consecutive blocks of those calls (how much it drifts)."""
     for i in range(warmup):
         fn(xs[i % len(xs)])
     ts = np.empty(calls)
@@ -44,7 +47,8 @@ def _latency(fn, xs: np.ndarray, calls: int, warmup: int) -> tuple[float, float]
         t = time.perf_counter()
         fn(x)
         ts[i] = time.perf_counter() - t
-    return float(np.percentile(ts, 50)), float(np.percentile(ts, 99))
+    block_p50 = [float(np.percentile(b, 50)) for b in np.array_split(ts, blocks)]
+    return float(np.percentile(ts, 50)), float(np.percentile(ts, 99)), min(block_p50), max(block_p50)
 
 
 def _batch(fn, X: np.ndarray) -> float:
@@ -118,7 +122,7 @@ def main() -> None:
         tr = paper_split(strata, float(cfg.protocol.test_size), int(cfg.seed))[0].train
         xs = es.contexts                                          # every event, cycled
         Xb = np.tile(es.contexts, (int(np.ceil(args.batch / es.n)), 1))[: args.batch]
-        rows, stages = [], []
+        rows, stages, verdict = [], [], ""
         for name in args.models:
             mcfg = cfg.model if name == "hybrid" else compose("config", overrides=[f"model={name}"]).model
             with threadpool_limits(limits=1):
@@ -128,23 +132,27 @@ def main() -> None:
                 except NotExportable as e:
                     fast, why = None, str(e).split(" (")[0]
                 if fast is not None:       # the exported path first, then the naive call: one after the other
-                    onnx = _latency(fast.predict_one, xs, args.onnx_calls, args.warmup)
+                    onnx = _latency(fast.predict_one, xs, args.onnx_calls, args.warmup, blocks=5)
                     onnx_batch = _batch(fast.predict, Xb)
                 naive = _latency(lambda x, m=model: m.predict(x[None, :]), xs, args.calls, args.warmup)
                 naive_batch = _batch(model.predict, Xb)
             row = {"model": name, "train events": len(tr), "naive p50": f"{naive[0] * 1e3:.3g} ms",
                    "naive p99": f"{naive[1] * 1e3:.3g} ms", "naive batch / event": f"{naive_batch * 1e6:.3g} µs"}
             if fast is None:
-                rows.append({**row, "onnx p50": "not exported", "onnx p99": "", "speed-up p50": "",
+                rows.append({**row, "onnx p50": "not exported", "onnx p50, 5 blocks": "", "onnx p99": "", "speed-up p50": "",
                              "onnx batch / event": "", "max abs diff (m/s²)": why})
                 continue
             diff = float(np.abs(fast.predict(es.contexts) - model.predict(es.contexts)).max())
-            rows.append({**row, "onnx p50": f"{onnx[0] * 1e6:.3g} µs", "onnx p99": f"{onnx[1] * 1e6:.3g} µs",
+            rows.append({**row, "onnx p50": f"{onnx[0] * 1e6:.3g} µs",
+                         "onnx p50, 5 blocks": f"{onnx[2] * 1e6:.3g}–{onnx[3] * 1e6:.3g} µs", "onnx p99": f"{onnx[1] * 1e6:.3g} µs",
                          "speed-up p50": f"{naive[0] / onnx[0]:.0f}×", "onnx batch / event": f"{onnx_batch * 1e6:.3g} µs",
                          "max abs diff (m/s²)": f"{diff:.2g}"})
             if name == "hybrid":
                 with threadpool_limits(limits=1):
                     stages = _stages(model, xs, args.onnx_calls, args.warmup)
+                verdict = (f"Issue 17's target for the hybrid, p50 ≤ 100 µs and ≥ 20× the naive call: p50 "
+                           f"{onnx[0] * 1e6:.0f} µs ({'met' if onnx[0] <= 100e-6 else 'not met'}), "
+                           f"{naive[0] / onnx[0]:.0f}× ({'met' if naive[0] / onnx[0] >= 20 else 'not met'}).")
             print(rows[-1], flush=True)
     stamp = time.strftime("%Y-%m-%d")
     append_rows("serve", [{"date": stamp, **r} for r in rows])
@@ -157,7 +165,9 @@ def main() -> None:
     if stages:
         st = markdown(stages)
         print(st)
-        body += "\n\nWhere the exported hybrid's time goes (each stage as its own graph, p50):\n\n" + st
+        print(verdict)
+        body += ("\n\n" + verdict + "\n\nWhere the exported hybrid's time goes (each stage as its own graph, "
+                 "measured after the naive calls, p50):\n\n" + st)
     if not args.no_readme:
         from copacc.run.docs import write_block
         write_block(ROOT / "README.md", "bench-serve", body)
