@@ -18,6 +18,7 @@ def _hashes(root: Path) -> dict[str, str]:
             for p in sorted(root.rglob("*")) if p.is_file()}
 
 
+@pytest.mark.slow  # simulates the same twin twice (~1 min): the fast suite stays under 10 minutes
 def test_same_seed_gives_byte_identical_files(tmp_path: Path) -> None:
     cfg = small_config(3)
     a = simulate_dataset(cfg, 7, tmp_path / "a", progress=False)
@@ -50,6 +51,7 @@ def test_batch_size_and_workers_do_not_change_the_result(tmp_path: Path) -> None
     assert ha == hb
 
 
+@pytest.mark.slow  # simulates three small twins (~1 min)
 def test_cache_is_reused_and_keyed_by_config(tmp_path: Path) -> None:
     cfg = small_config(2, formats=("parquet",))
     a, reused_a = cached_dataset(cfg, 0, tmp_path, progress=False)
