@@ -200,8 +200,9 @@ def _record_manifest(model_uri: str) -> str:
     return digest
 
 
-def _recorded_manifest(uri: str) -> dict[str, str] | None:
-    """The manifest recorded for the logged model behind ``uri`` (None: not a tracked model, or none recorded)."""
+def _logged_model(uri: str) -> Any:
+    """The MLflow LoggedModel behind ``models:/<model id>``, ``models:/<name>/<version>``,
+    ``models:/<name>@<alias>`` or ``runs:/<run id>/<name>`` (None: not a tracked model URI, or none found)."""
     from copacc.tracking.runs import _client
     client = _client()
     if uri.startswith("models:/"):
@@ -215,16 +216,20 @@ def _recorded_manifest(uri: str) -> dict[str, str] | None:
                 mv = client.get_model_version(name, version)
             # MLflow 3.18's SQL registry returns model_id None; the version's source is models:/<model id>
             ref = mv.model_id or str(mv.source).removeprefix("models:/")
-        model = client.get_logged_model(ref)
-    elif uri.startswith("runs:/"):
+        return client.get_logged_model(ref)
+    if uri.startswith("runs:/"):
         run_id, _, name = uri.removeprefix("runs:/").partition("/")
         run = client.get_run(run_id)
         found = client.search_logged_models(experiment_ids=[run.info.experiment_id],
                                             filter_string=f"source_run_id = '{run_id}' AND name = '{name}'")
-        if not found:
-            return None
-        model = found[0]
-    else:
+        return found[0] if found else None
+    return None
+
+
+def _recorded_manifest(uri: str) -> dict[str, str] | None:
+    """The manifest recorded for the logged model behind ``uri`` (None: not a tracked model, or none recorded)."""
+    model = _logged_model(uri)
+    if model is None:
         return None
     text = (model.tags or {}).get(TAG_MODEL_MANIFEST)
     return None if text is None else json.loads(text)

@@ -54,19 +54,13 @@ def register_model(model_uri: str, name: str, tags: Mapping[str, Any] | None = N
 
 def _logged_model(model_uri: str) -> Any:
     """The MLflow LoggedModel behind ``models:/<model_id>`` or ``runs:/<run_id>/<name>``."""
-    from copacc.tracking.runs import _client
-    client = _client()
-    if model_uri.startswith("runs:/"):
-        run_id, _, name = model_uri.removeprefix("runs:/").partition("/")
-        run = client.get_run(run_id)
-        found = client.search_logged_models(experiment_ids=[run.info.experiment_id],
-                                            filter_string=f"source_run_id = '{run_id}' AND name = '{name}'")
-        if not found:
-            raise ValueError(f"{model_uri}: the run has no logged model named {name!r}")
-        return found[0]
-    if model_uri.startswith("models:/m-"):
-        return client.get_logged_model(model_uri.removeprefix("models:/"))
-    raise ValueError(f"{model_uri}: expected models:/<model id> or runs:/<run id>/<name>")
+    from copacc.tracking.models import _logged_model as find
+    if not model_uri.startswith(("models:/m-", "runs:/")):
+        raise ValueError(f"{model_uri}: expected models:/<model id> or runs:/<run id>/<name>")
+    model = find(model_uri)
+    if model is None:
+        raise ValueError(f"{model_uri}: no logged model there")
+    return model
 
 
 def set_alias(name: str, alias: str, version: str) -> None:
