@@ -12,22 +12,18 @@ MLflow experiment ``calibration``; see :mod:`copacc.run.calibration`.
 
 from __future__ import annotations
 
-import argparse
 import logging
 import time
 from pathlib import Path
+
+from copacc.cli._pages import sweep_page_parser
 
 __all__ = ["main"]
 
 
 def main(argv: list[str] | None = None) -> Path:
     """Command line (see module docstring); returns the page written."""
-    ap = argparse.ArgumentParser(description="Score the predictive distributions and write docs/calibration.md.")
-    ap.add_argument("--no-sweep", action="store_true", help="do not run the sweep; use the newest one in the store")
-    ap.add_argument("--seeds", default="0", help="twin seeds (data sets), comma-separated (default: 0)")
-    ap.add_argument("--docs", type=Path, default=Path("docs"))
-    ap.add_argument("--readme", type=Path, default=Path("README.md"))
-    ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job")
+    ap = sweep_page_parser("Score the predictive distributions and write docs/calibration.md.")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     log = logging.getLogger("copacc.calibration")

@@ -14,9 +14,10 @@ See :mod:`copacc.run.crossover`.
 
 from __future__ import annotations
 
-import argparse
 import logging
 from pathlib import Path
+
+from copacc.cli._pages import sweep_page_parser
 
 __all__ = ["main"]
 
@@ -24,18 +25,14 @@ __all__ = ["main"]
 def main(argv: list[str] | None = None) -> Path:
     """Command line (see module docstring); returns the page written."""
     from copacc.run.crossover import LEVELS, SEEDS, repair_sweep, run_crossover, write_crossover
-    ap = argparse.ArgumentParser(description="Sweep the twin's latent intent and write docs/crossover.md.")
-    ap.add_argument("--no-sweep", action="store_true", help="do not run the sweep; use the newest one in the store")
-    ap.add_argument("--seeds", default=SEEDS, help=f"twin seeds (data sets) per level (default: {SEEDS})")
+    ap = sweep_page_parser("Sweep the twin's latent intent and write docs/crossover.md.", seeds=SEEDS,
+                           seeds_help="twin seeds (data sets) per level")
     ap.add_argument("--levels", default=",".join(map(str, LEVELS)),
                     help="values of twin.driver.intent_latent_sd, comma-separated")
     ap.add_argument("--repair", action="store_true",
                     help="re-run only the jobs of the newest sweep that did not finish, one single-job sweep each")
     ap.add_argument("--parent", default="latest",
                     help="with --no-sweep: the sweep(s) to read, comma-separated run ids, oldest first")
-    ap.add_argument("--docs", type=Path, default=Path("docs"))
-    ap.add_argument("--readme", type=Path, default=Path("README.md"))
-    ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     log = logging.getLogger("copacc.crossover")

@@ -11,21 +11,17 @@ See :mod:`copacc.run.results`.
 
 from __future__ import annotations
 
-import argparse
 import logging
 from pathlib import Path
+
+from copacc.cli._pages import sweep_page_parser
 
 __all__ = ["main"]
 
 
 def main(argv: list[str] | None = None) -> Path:
     """Command line (see module docstring); returns the results page."""
-    ap = argparse.ArgumentParser(description="Run the default leaderboard and write docs/results.md.")
-    ap.add_argument("--no-sweep", action="store_true", help="do not run the sweep; use the newest one in the store")
-    ap.add_argument("--seeds", default="0", help="twin seeds (data sets), comma-separated (default: 0)")
-    ap.add_argument("--docs", type=Path, default=Path("docs"))
-    ap.add_argument("--readme", type=Path, default=Path("README.md"))
-    ap.add_argument("overrides", nargs="*", help="extra Hydra overrides for every job")
+    ap = sweep_page_parser("Run the default leaderboard and write docs/results.md.")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from copacc.run.results import run_default_sweep, write_results
