@@ -13,11 +13,12 @@ import pandas as pd
 import pytest
 
 from copacc.evaluate.metrics import PROFILE_METRICS
+from copacc.evaluate.scoring import DIST_METRICS
 from copacc.run.leaderboard import slug
 from tests.conftest import ROOT
 from tests.helpers import DATA
 
-EXPECTED = {f"test/{s}/{m}" for s in ("all", "override", "manual") for m in PROFILE_METRICS} | {
+EXPECTED = {f"test/{s}/{m}" for s in ("all", "override", "manual") for m in (*PROFILE_METRICS, *DIST_METRICS)} | {
     "test/all/n_events", "test/override/n_events", "test/manual/n_events"}
 
 
