@@ -14,6 +14,7 @@ defaults:
   - hparams_search: null   # an Optuna search space (copacc.cli.search); conf/hparams_search/
 
 experiment_name: default   # MLflow experiment the training run goes to
+tracking_uri: null         # a shared store (http://host:5000, postgresql://user@host/db); null: $MLFLOW_TRACKING_URI, else ./mlruns (SQLite)
 sweep_id: ${copacc.sweep_id:}   # --multirun: the sweep's identity (one per sweep process; its jobs share it)
 
 seed: 0            # root seed: same config + same seed -> byte-identical files and identical numbers
@@ -47,6 +48,8 @@ hydra:
   sweep:                          # the sweep id in the folder: two sweeps started in one second never share it
     dir: multirun/${now:%Y-%m-%d}/${now:%H-%M-%S}-${sweep_id}
   callbacks:
+    tracking_uri:                 # applies `tracking_uri` before the app (and every sweep job) runs
+      _target_: copacc.cli.callbacks.TrackingUriCallback
     mlflow_sweep:                 # --multirun: one MLflow parent run per sweep, each job a child run
       _target_: copacc.cli.callbacks.MlflowSweepCallback
       apps: [train]

@@ -30,9 +30,36 @@ from typing import Any
 from hydra.experimental.callback import Callback
 from omegaconf import DictConfig
 
-__all__ = ["MlflowSweepCallback"]
+__all__ = ["MlflowSweepCallback", "TrackingUriCallback"]
 
 _log = logging.getLogger("copacc.sweep")
+
+
+class TrackingUriCallback(Callback):
+    """Apply the root config key ``tracking_uri`` before an app or a sweep's job runs.
+
+    ``null`` keeps what the environment says (``MLFLOW_TRACKING_URI``, else the local SQLite store);
+    a URI is exported to the environment, so sweep and engine workers log to the same store
+    (:func:`copacc.tracking.use_tracking_uri`).
+
+    Examples
+    --------
+    >>> from omegaconf import OmegaConf
+    >>> TrackingUriCallback().on_run_start(OmegaConf.create({"tracking_uri": None}))
+    """
+
+    def _apply(self, config: DictConfig) -> None:
+        from copacc import tracking
+        tracking.use_tracking_uri(config.get("tracking_uri"))
+
+    def on_run_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._apply(config)
+
+    def on_multirun_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._apply(config)
+
+    def on_job_start(self, config: DictConfig, **kwargs: Any) -> None:
+        self._apply(config)
 
 
 class MlflowSweepCallback(Callback):
@@ -83,7 +110,7 @@ class MlflowSweepCallback(Callback):
         # the summary then runs at interpreter exit
         atexit.register(self._finish)
         _log.info("sweep of %s job(s): MLflow parent run %s in experiment %r (store %s), sweep id %s", n_jobs or "?",
-                  self._parent.run_id, experiment, tracking.store_dir(), sweep_id)
+                  self._parent.run_id, experiment, tracking.store_label(), sweep_id)
 
     def _catch_signals(self) -> None:
         """SIGTERM / SIGINT: remember the signal (the parent ends KILLED), then stop the sweep as Python would."""

@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
     elif dead:
         print(f"{len(dead)} run(s) whose process is gone: --mark-killed ends them KILLED")
     if runs.empty:
-        print(f"no RUNNING run in the store {tracking.store_dir()}")
+        print(f"no RUNNING run in the store {tracking.store_label()}")
     return runs
 
 

@@ -78,7 +78,7 @@ def _report(metrics: dict[str, float], protocol: str, run_id: str, experiment: s
     if timings:
         con.print("time (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
     note = " (reused: identical configuration, seed, data and code; reuse=false trains again)" if reused else ""
-    con.print(f"MLflow run {run_id} in experiment {experiment!r}{note}; store {tracking.store_dir()}; "
+    con.print(f"MLflow run {run_id} in experiment {experiment!r}{note}; store {tracking.store_label()}; "
               f"open the UI with:\n  {tracking.ui_command()}")
 
 

@@ -121,7 +121,7 @@ def export_run(run_id: str, out_dir: str | Path = "models", name: str | None = N
     try:
         run = tracking.find_run(str(run_id))
     except Exception as e:
-        raise ValueError(f"run_id={run_id}: no such run in the store {tracking.tracking_uri()} ({e})") from e
+        raise ValueError(f"run_id={run_id}: no such run in the store {tracking.store_label()} ({e})") from e
     tags = run.data.tags
     if "eventset" not in tags:
         raise ValueError(f"run {run_id}: no 'eventset' tag — not a copacc training run")

@@ -76,7 +76,7 @@ def select_runs(experiment: str, parent: str = "latest", run_ids: Sequence[str] 
     from copacc import tracking
     runs = tracking.runs_frame(experiment)
     if runs.empty:
-        raise ValueError(f"no runs in MLflow experiment {experiment!r} (store {tracking.store_dir()})")
+        raise ValueError(f"no runs in MLflow experiment {experiment!r} (store {tracking.store_label()})")
     is_parent = runs.get("tags.sweep", pd.Series(None, index=runs.index)).notna() | \
         runs.get("tags.optuna_study_parent", pd.Series(None, index=runs.index)).notna()
     pid = None

@@ -170,7 +170,7 @@ def load_model(pcfg: PredictConfig) -> tuple[Any, ModelInput]:
         if uri.startswith("models:/") and ("@" in uri or uri.count("/") >= 2):
             hint = ("; for a registered model, the URI of the logged model behind the version (models:/<model id>) "
                     "or runs:/<run id>/model loads the same files")
-        raise PredictError(f"model {uri!r} could not be loaded from the store {tracking.store_dir()}: "
+        raise PredictError(f"model {uri!r} could not be loaded from the store {tracking.store_label()}: "
                            f"{type(err).__name__}: {err}{hint}") from err
     meta = pyf.metadata
     try:

@@ -37,6 +37,7 @@ from copacc.tracking.store import (
     TAG_VERSION,
     TRUNCATION_SUFFIX,
     _log,
+    point_mlflow,
     setup,
     tracking_uri,
 )
@@ -121,10 +122,7 @@ def flatten(cfg: Mapping, prefix: str = "", sep: str = ".") -> dict[str, str]:
 def _client() -> MlflowClient:
     """A client of copacc's store; MLflow's global tracking URI is pointed there too, because some of
     its calls (downloading ``runs:/`` artifacts) resolve runs through the global URI, not the client's."""
-    uri = tracking_uri()
-    if mlflow.get_tracking_uri() != uri:
-        mlflow.set_tracking_uri(uri)
-    return MlflowClient(uri)
+    return MlflowClient(point_mlflow())
 
 
 def _run_id(run_id: str | None) -> str:
@@ -261,8 +259,7 @@ def runs_frame(experiment: str, parent_run_id: str | None = None) -> pd.DataFram
     ``params.<key>``, ``tags.<key>``. Empty frame if the experiment does not exist.
     """
     import pandas as pd
-    mlflow.set_tracking_uri(tracking_uri())
-    exp = MlflowClient(tracking_uri()).get_experiment_by_name(experiment)
+    exp = MlflowClient(point_mlflow()).get_experiment_by_name(experiment)
     if exp is None:
         return pd.DataFrame()
     flt = f"tags.mlflow.parentRunId = '{parent_run_id}'" if parent_run_id else ""

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
 import re
@@ -15,8 +16,8 @@ from mlflow.exceptions import MlflowException
 
 __all__ = [
     "ENV_VAR", "MAX_PARAM_VALUE_LENGTH", "MAX_TAG_VALUE_LENGTH", "TRUNCATION_SUFFIX", "TAG_GIT_COMMIT",
-    "TAG_VERSION", "TAG_FINGERPRINT", "TAG_FAMILY", "TAG_ERROR", "store_dir", "artifacts_dir", "tracking_uri",
-    "setup", "ui_command",
+    "TAG_VERSION", "TAG_FINGERPRINT", "TAG_FAMILY", "TAG_ERROR", "URI_ENV_VAR", "store_dir", "artifacts_dir",
+    "tracking_uri", "is_default_store", "use_tracking_uri", "point_mlflow", "store_label", "setup", "ui_command",
 ]
 
 _log = logging.getLogger("copacc.tracking")
@@ -25,6 +26,9 @@ _log = logging.getLogger("copacc.tracking")
 os.environ.setdefault("MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR", "false")
 
 ENV_VAR = "COPACC_MLRUNS"
+#: MLflow's own variable: a tracking server (``http://host:5000``) or a database URL shared by a team.
+URI_ENV_VAR = "MLFLOW_TRACKING_URI"
+_POINTED_ENV_VAR = "COPACC_POINTED_URI"
 
 #: MLflow 3 limits (``mlflow.utils.validation``): param values 6000 chars, tag values 8000,
 #: at most 100 params (or tags) and 1000 metrics per ``log_batch`` request.
@@ -75,14 +79,96 @@ def artifacts_dir() -> Path:
 
 
 def tracking_uri() -> str:
-    """The SQLite tracking URI of the store, ``sqlite:///<store>/mlflow.db``.
+    """The tracking URI copacc logs to: ``$MLFLOW_TRACKING_URI`` if set, else the local SQLite store.
+
+    A team's shared store is a tracking server (``http://host:5000``) or a database URL
+    (``postgresql://user@host/mlflow``), set in the environment or by the root config key
+    ``tracking_uri`` (:func:`use_tracking_uri`, applied by :class:`copacc.cli.callbacks.TrackingUriCallback`
+    before an app runs). Without either, runs go to ``sqlite:///<store>/mlflow.db``
+    (:func:`store_dir`).
 
     Returns
     -------
     str
-        An SQLAlchemy URI; with an absolute path it has four slashes (``sqlite:////abs/...``).
+        A tracking URI; the local one is an SQLAlchemy URI with four slashes for an absolute path
+        (``sqlite:////abs/...``).
+
+    Examples
+    --------
+    >>> tracking_uri().split(":", 1)[0] in ("sqlite", "http", "https", "postgresql")
+    True
     """
-    return f"sqlite:///{(store_dir() / 'mlflow.db').as_posix()}"
+    uri = _user_uri()
+    return uri or f"sqlite:///{(store_dir() / 'mlflow.db').as_posix()}"
+
+
+def _user_uri() -> str:
+    """``$MLFLOW_TRACKING_URI`` when the user (or ``tracking_uri``) set it, else ``""``.
+
+    ``mlflow.set_tracking_uri`` writes the same variable (for its subprocesses), so the URI copacc
+    points MLflow at is also kept in ``$COPACC_POINTED_URI`` (:func:`point_mlflow`): a value equal to
+    it is copacc's own default, not a user's choice, and the default follows ``$COPACC_MLRUNS``.
+    """
+    uri = os.environ.get(URI_ENV_VAR, "").strip()
+    return "" if uri and uri == os.environ.get(_POINTED_ENV_VAR) else uri
+
+
+def point_mlflow() -> str:
+    """Point MLflow's global tracking URI at :func:`tracking_uri` (some MLflow calls resolve runs
+    through it, not through a client) and return it."""
+    uri = tracking_uri()
+    if mlflow.get_tracking_uri() != uri or os.environ.get(URI_ENV_VAR) != uri:
+        if is_default_store():
+            os.environ[_POINTED_ENV_VAR] = uri
+        mlflow.set_tracking_uri(uri)
+        os.environ[URI_ENV_VAR] = uri
+    return uri
+
+
+def is_default_store() -> bool:
+    """True when copacc logs to its local SQLite store (no ``MLFLOW_TRACKING_URI`` of the user's)."""
+    return not _user_uri()
+
+
+def use_tracking_uri(uri: str | None) -> None:
+    """Make ``uri`` the tracking URI of this process and of the processes it starts (sweep and engine
+    workers inherit the environment); ``None`` or ``""`` changes nothing.
+
+    Parameters
+    ----------
+    uri : str or None
+        ``http(s)://`` tracking server, a database URL, or ``sqlite:///<file>``.
+
+    Raises
+    ------
+    ValueError
+        When ``uri`` has no scheme (a bare path is not a URI: MLflow would read it as a file store).
+
+    Examples
+    --------
+    >>> use_tracking_uri(None)              # the config's default: the environment decides
+    >>> use_tracking_uri("mlruns/mlflow.db")
+    Traceback (most recent call last):
+    ...
+    ValueError: config key 'tracking_uri': 'mlruns/mlflow.db' is not a tracking URI; expected http(s)://host:port, a database URL (postgresql://..., sqlite:///...) or null for the local store
+    """
+    if uri is None or not str(uri).strip():
+        return
+    uri = str(uri).strip()
+    if "://" not in uri and not uri.startswith("databricks"):
+        raise ValueError(f"config key 'tracking_uri': {uri!r} is not a tracking URI; expected http(s)://host:port, "
+                         "a database URL (postgresql://..., sqlite:///...) or null for the local store")
+    os.environ[URI_ENV_VAR] = uri
+    os.environ.pop(_POINTED_ENV_VAR, None)
+    mlflow.set_tracking_uri(uri)
+
+
+def store_label() -> str:
+    """Where runs go, for messages: the local store's folder, or the shared URI with its password masked."""
+    if is_default_store():
+        return str(store_dir())
+    from copacc.tracking.secrets import mask_credentials
+    return mask_credentials(tracking_uri())
 
 
 def _slug(name: str) -> str:
@@ -124,13 +210,15 @@ def setup(experiment: str) -> str:
     >>> os.environ["COPACC_MLRUNS"] = tempfile.mkdtemp()      # doctest: +SKIP
     >>> exp_id = setup("demo")                                # doctest: +SKIP
     """
-    uri = tracking_uri()
-    mlflow.set_tracking_uri(uri)
-    with _store_lock():
+    uri = point_mlflow()
+    local = is_default_store()
+    # a shared store serialises its own writers; the file lock guards the local SQLite file only
+    with _store_lock() if local else contextlib.nullcontext():
         client = MlflowClient(uri)
         exp = client.get_experiment_by_name(experiment)
         if exp is None:
-            location = (artifacts_dir() / _slug(experiment)).as_uri()
+            # local: artifacts beside the database; shared: where the server or MLflow puts them
+            location = (artifacts_dir() / _slug(experiment)).as_uri() if local else None
             try:
                 exp_id = client.create_experiment(experiment, artifact_location=location)
             except MlflowException as e:
@@ -158,6 +246,8 @@ def ui_command() -> str:
     >>> ui_command().startswith("mlflow ui --backend-store-uri sqlite:///")
     True
     """
+    if not is_default_store():
+        return f"mlflow ui --backend-store-uri {shlex.quote(tracking_uri())}"
     root = store_dir()  # no artifacts folder is created here
     return (f"mlflow ui --backend-store-uri {shlex.quote(tracking_uri())} "
             f"--default-artifact-root {shlex.quote((root / 'artifacts').as_uri())}")
