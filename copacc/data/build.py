@@ -208,10 +208,30 @@ def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: 
     return rows, skipped
 
 
+def _trip_events(unit: tuple[str, pd.DataFrame, Path, ChannelMap | None, BuildConfig, dict[str, Any] | None]
+                 ) -> tuple[list[dict[str, Any]], list[dict[str, Any]], list[str], Exception | None]:
+    """One trip's events: (rows, skipped, fixes, None), or ([], [], [], the error) when its log is not
+    usable (missing, unreadable, wrong channels, time scale): the caller records that as a skip."""
+    trip, g, log_dir, channel_map, cfg, ti = unit
+    try:
+        path = _find_log(log_dir, trip)
+        raw = read_log(path, channel_map, cfg)
+        sf = synchronise(raw, cfg.rate_hz, cfg.max_gap_s)
+        trip_type = str(ti["trip_type"]) if ti is not None else cfg.default_trip_type
+        driver = str(ti["driver"]) if ti is not None and "driver" in ti else "unknown"
+        r, s = events_from_frame(sf, g, trip_type, driver, cfg)
+    except (ValueError, OSError) as err:
+        return [], [], [], err
+    return r, s, [f"{path.name}: {f}" for f in sf.fixes], None
+
+
 def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, channel_map: ChannelMap | None = None,
                    trips: str | Path | pd.DataFrame | None = None, cfg: BuildConfig | None = None,
-                   progress: bool = True) -> tuple[EventSet, BuildReport]:
+                   progress: bool = True, engine: Any = None) -> tuple[EventSet, BuildReport]:
     """Build the EventSet of all annotated events in ``log_dir``.
+
+    Trips are independent: with an entered :class:`copacc.engine.Engine` each trip is one task on its
+    cluster (the result is the same EventSet, in the annotations' trip order, as the serial build).
 
     Parameters
     ----------
@@ -227,32 +247,34 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
     cfg : BuildConfig, optional
     progress : bool
         Show a progress bar over trips.
+    engine : copacc.engine.Engine, optional
+        Run the trips on this engine (entered); None: in this process.
     """
-    from tqdm.auto import tqdm
-
     cfg = cfg or BuildConfig()
     log_dir = Path(log_dir)
     if not log_dir.is_dir():
         raise FileNotFoundError(f"{log_dir}: logs folder not found (expected one log per trip)")
     ann = check_annotations(annotations) if isinstance(annotations, pd.DataFrame) else read_annotations(annotations)
-    info = {} if trips is None else {r.trip: r for r in read_trips(trips).itertuples()}
+    info = {} if trips is None else {r.trip: r._asdict() for r in read_trips(trips).itertuples()}
+    units = [(str(trip), g, log_dir, channel_map, cfg, info.get(trip)) for trip, g in ann.groupby("trip", sort=False)]
+    if engine is None:
+        from tqdm.auto import tqdm
+        outs = [_trip_events(u) for u in tqdm(units, desc="eventset: trips", unit="trip", disable=not progress)]
+    else:                                        # one task per trip; a task's own error is data (see _trip_events)
+        res = engine.map(_trip_events, units, keys=[u[0] for u in units], desc="eventset: trips")
+        bad = [o for o in res if not o.ok]
+        if bad:                                  # not a log problem (those are skips): a bug or a dead worker
+            raise RuntimeError(f"{log_dir}: the EventSet build failed on trip(s) {[o.key for o in bad][:10]}: "
+                               f"{bad[0].error}")
+        outs = [o.value for o in res]
     rows, skipped, fixes, failed = [], [], [], []
-    for trip, g in tqdm(ann.groupby("trip", sort=False), desc="eventset: trips", unit="trip", disable=not progress):
-        try:
-            path = _find_log(log_dir, trip)
-            raw = read_log(path, channel_map, cfg)
-            sf = synchronise(raw, cfg.rate_hz, cfg.max_gap_s)
-            ti = info.get(trip)
-            trip_type = str(ti.trip_type) if ti is not None else cfg.default_trip_type
-            driver = str(ti.driver) if ti is not None and hasattr(ti, "driver") else "unknown"
-            r, s = events_from_frame(sf, g, trip_type, driver, cfg)
-        except (ValueError, OSError) as err:      # the trip's log: missing, unreadable, wrong channels, time scale
+    for (trip, g, *_), (r, s, fx, err) in zip(units, outs):
+        if err is not None:                      # the trip's log: missing, unreadable, wrong channels, time scale
             failed.append(err)
-            why = f"log not usable: {err}"
             _log.warning("trip %s skipped (%d event(s)): %s", trip, len(g), err)
-            skipped += [{"trip": trip, "event": e, "reason": why} for e in g["event"]]
+            skipped += [{"trip": trip, "event": e, "reason": f"log not usable: {err}"} for e in g["event"]]
             continue
-        fixes += [f"{path.name}: {f}" for f in sf.fixes]
+        fixes += fx
         rows += r
         skipped += s
     if failed and len(failed) == ann["trip"].nunique():         # nothing could be read: the first trip's error

@@ -57,9 +57,10 @@ def build_key(bcfg: Any) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:12]
 
 
-def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
+def get_eventset(cfg: DictConfig, quiet: bool = False, engine: Any = None) -> tuple[Any, Any, Path]:
     """The EventSet of the configured data (twin by default; cached), the twin data set (or None) and
-    the EventSet folder."""
+    the EventSet folder. With an entered :class:`copacc.engine.Engine`, the twin's simulation and the
+    EventSet build run their groups of drivers and their trips on it."""
     from copacc.data.build import build_eventset
     from copacc.data.eventset import EventSet
     from copacc.data.ingest.channel_map import load_channel_map
@@ -76,7 +77,7 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
     ds = None
     if cfg.logs is None:
         ds, _ = cached_dataset(build_twin_config(cfg), int(cfg.seed), Path(cfg.cache_dir), n_jobs=int(cfg.n_jobs),
-                               progress=bool(cfg.progress) and not quiet)
+                               progress=bool(cfg.progress) and not quiet, engine=engine)
         logs, ann, trips, cmap = ds.root / "logs", ds.root / "annotations.csv", ds.root / "trips.csv", None
         out = Path(cfg.eventset_out) if cfg.eventset_out else ds.root / f"eventset-{build_key(bcfg)}"
         if (out / "eventset.json").is_file() and not cfg.force:
@@ -87,7 +88,7 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
             if (out / "eventset.json").is_file() and not cfg.force:
                 return EventSet.load(out), ds, out
             es, _ = build_eventset(logs, ann, channel_map=None, trips=trips, cfg=bcfg,
-                                   progress=bool(cfg.progress) and not quiet)
+                                   progress=bool(cfg.progress) and not quiet, engine=engine)
             es.save(out)
             return es, ds, out
     logs = Path(cfg.logs)
@@ -106,7 +107,7 @@ def get_eventset(cfg: DictConfig, quiet: bool = False) -> tuple[Any, Any, Path]:
                 return old, None, out
             _log.info("%s holds an EventSet of other inputs: rebuilding it", out)
         es, _ = build_eventset(logs, ann, channel_map=cmap, trips=trips, cfg=bcfg,
-                               progress=bool(cfg.progress) and not quiet)
+                               progress=bool(cfg.progress) and not quiet, engine=engine)
         es.meta["inputs_key"] = key
         es.save(out)
     return es, None, out

@@ -238,8 +238,13 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+def _unit_task(args: tuple[Any, ...]) -> list[dict[str, Any]]:
+    """:func:`_simulate_unit` of one argument tuple (an engine task)."""
+    return _simulate_unit(*args)
+
+
 def simulate_dataset(cfg: TwinConfig, seed: int, out_dir: Path, n_jobs: int = 1, progress: bool = True,
-                     policy: AccReferencePolicy | None = None) -> TwinDataset:
+                     policy: AccReferencePolicy | None = None, engine: Any = None) -> TwinDataset:
     """Simulate every driver's trips and write the data set to ``out_dir``.
 
     Parameters
@@ -256,6 +261,10 @@ def simulate_dataset(cfg: TwinConfig, seed: int, out_dir: Path, n_jobs: int = 1,
         Show a progress bar over trips.
     policy : AccReferencePolicy, optional
         Acceleration-reference hook for the ACC (closed-loop evaluation); off by default.
+    engine : copacc.engine.Engine, optional
+        An entered engine: each group of drivers is one task on its cluster (instead of ``n_jobs``
+        local processes). The workers write into ``out_dir``, so it must be a folder they all see.
+        Same files either way.
     """
     out_dir = Path(out_dir)
     for sub in ("logs", "truth"):
@@ -264,7 +273,14 @@ def simulate_dataset(cfg: TwinConfig, seed: int, out_dir: Path, n_jobs: int = 1,
     per_driver = sum(int(math.ceil(t.n_events * (1 + cfg.sim.oversample))) + 2 for t in cfg.trips.values())
     chunk = max(1, cfg.sim.batch_episodes // per_driver)
     units = [list(enumerate(fleet))[i:i + chunk] for i in range(0, len(fleet), chunk)]
-    if n_jobs == 1:
+    if engine is not None:
+        outs = engine.map(_unit_task, [(cfg, seed, u, out_dir, policy) for u in units],
+                          keys=[f"drivers-{u[0][0]:05d}" for u in units], desc="twin: driver groups")
+        bad = [o for o in outs if not o.ok]
+        if bad:
+            raise TwinSimulationError(f"{len(bad)} driver group(s) failed, the first ({bad[0].key}): {bad[0].error}")
+        it = (o.value for o in outs)
+    elif n_jobs == 1:
         it = (_simulate_unit(cfg, seed, u, out_dir, policy) for u in units)
     else:
         from joblib import Parallel, delayed
@@ -317,7 +333,7 @@ def load_dataset(root: Path) -> TwinDataset:
 
 
 def cached_dataset(cfg: TwinConfig, seed: int, cache_root: Path, n_jobs: int = 1, progress: bool = True,
-                   force: bool = False) -> tuple[TwinDataset, bool]:
+                   force: bool = False, engine: Any = None) -> tuple[TwinDataset, bool]:
     """Return the data set for (cfg, seed) from ``cache_root``, simulating it if absent.
 
     Returns the data set and whether it was reused from the cache. A folder is only reused when its
@@ -338,7 +354,7 @@ def cached_dataset(cfg: TwinConfig, seed: int, cache_root: Path, n_jobs: int = 1
             return load_dataset(target), True
         tmp = Path(tempfile.mkdtemp(prefix=f".tmp-twin-{key}-", dir=cache_root))
         try:
-            simulate_dataset(cfg, seed, tmp, n_jobs=n_jobs, progress=progress)
+            simulate_dataset(cfg, seed, tmp, n_jobs=n_jobs, progress=progress, engine=engine)
             if target.exists():
                 shutil.rmtree(target)
             tmp.rename(target)

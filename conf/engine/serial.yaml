@@ -1,0 +1,8 @@
+# Every task in this process, in order (the reference the cluster is measured against).
+_target_: copacc.engine.Engine
+backend: serial
+address: null
+n_workers: 1
+threads_per_worker: 1
+memory_limit: auto
+progress: true

@@ -1,0 +1,101 @@
+"""The engine (copacc.engine): every task gives a value or its error, on a local Dask cluster as in
+this process; a dead worker fails its task, not the job; keyed results are computed once, a torn
+result file is recomputed, a failure is recorded and retried on the next run."""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+
+from copacc.engine import Engine, TaskStore, config_hash, run_keyed, task_key
+
+
+def _square_or_fail(x: int) -> int:
+    if x == 3:
+        raise ValueError("three is refused")
+    return x * x
+
+
+def _die_on(x: int) -> int:
+    if x == 2:
+        os._exit(13)                 # the worker process dies, as on an OOM kill
+    return x + 100
+
+
+_CALLS: list[int] = []
+
+
+def _counted(x: int) -> int:
+    _CALLS.append(x)
+    return -x
+
+
+def test_serial_engine_keeps_order_and_records_each_error() -> None:
+    with Engine(backend="serial", progress=False) as eng:
+        out = eng.map(_square_or_fail, [0, 1, 2, 3, 4], keys=list("abcde"))
+    assert [o.key for o in out] == list("abcde")
+    assert [o.value for o in out] == [0, 1, 4, None, 16]
+    assert [o.ok for o in out] == [True, True, True, False, True]
+    assert "ValueError: three is refused" in out[3].error
+
+
+def test_local_dask_cluster_gives_the_serial_results() -> None:
+    items = list(range(8))
+    with Engine(backend="serial", progress=False) as eng:
+        ref = eng.map(_square_or_fail, items)
+    with Engine(backend="dask", n_workers=2, progress=False) as eng:
+        assert eng.n_slots == 2
+        out = eng.map(_square_or_fail, items)
+        pids = eng.client_.run(os.getpid)               # two worker processes, none of them this one
+    assert [(o.key, o.value, o.ok) for o in out] == [(o.key, o.value, o.ok) for o in ref]
+    assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
+
+
+def test_a_dead_worker_fails_its_task_and_the_others_finish() -> None:
+    with Engine(backend="dask", n_workers=2, progress=False) as eng:
+        out = eng.map(_die_on, [0, 1, 2, 3])
+    assert [o.value for o in out if o.ok] == [100, 101, 103]
+    assert not out[2].ok and "KilledWorker" in out[2].error
+
+
+def test_engine_config_errors_name_the_key() -> None:
+    with pytest.raises(ValueError, match="engine.backend"):
+        Engine(backend="ray").__enter__()
+    with pytest.raises(ValueError, match="engine.n_workers"):
+        Engine(n_workers=0).__enter__()
+    with Engine(backend="serial", progress=False) as eng, pytest.raises(ValueError, match="unique keys"):
+        eng.map(_square_or_fail, [1, 2], keys=["a", "a"])
+
+
+def test_keys_change_with_each_part_of_the_identity() -> None:
+    k = task_key("d001", "fp", config_hash({"model": "ridge"}))
+    assert k != task_key("d002", "fp", config_hash({"model": "ridge"}))
+    assert k != task_key("d001", "fp2", config_hash({"model": "ridge"}))
+    assert k != task_key("d001", "fp", config_hash({"model": "gpr"}))
+    assert k == task_key("d001", "fp", config_hash({"model": "ridge"}))
+
+
+def test_keyed_tasks_run_once_failures_are_retried_and_torn_results_recomputed(tmp_path) -> None:
+    store = TaskStore(tmp_path / "tasks")
+    items = {"d0": 0, "d1": 1, "d2": 3, "d3": 4}                  # d2 fails (3 is refused)
+    with Engine(backend="serial", progress=False) as eng:
+        r1 = run_keyed(eng, store, _square_or_fail, items, "fp", {"c": 1})
+    assert r1.values == {"d0": 0, "d1": 1, "d3": 16} and list(r1.errors) == ["d2"]
+    assert r1.computed == ["d0", "d1", "d2", "d3"] and r1.reused == []
+    assert "three is refused" in store.error(r1.keys["d2"])
+    assert len(store.keys()) == 3
+
+    _CALLS.clear()
+    (store.root / f"{r1.keys['d1']}.pkl").write_bytes(b"\x80\x05torn")   # a half-written result
+    with Engine(backend="serial", progress=False) as eng:
+        r2 = run_keyed(eng, store, _counted, items, "fp", {"c": 1})
+    assert sorted(_CALLS) == [1, 3]                    # only the torn d1 and the failed d2 ran again
+    assert r2.reused == ["d0", "d3"] and sorted(r2.computed) == ["d1", "d2"]
+    assert r2.values == {"d0": 0, "d1": -1, "d2": -3, "d3": 16} and r2.errors == {}
+    assert store.error(r1.keys["d2"]) is None          # the success cleared the recorded failure
+
+    _CALLS.clear()
+    with Engine(backend="serial", progress=False) as eng:
+        r3 = run_keyed(eng, store, _counted, items, "fp", {"c": 2})   # another config: everything again
+    assert sorted(_CALLS) == [0, 1, 3, 4] and r3.reused == []
