@@ -9,6 +9,8 @@ defaults:
   - validate: default      # counterfactual validation (copacc.cli.validate)
   - closed_loop: default   # closed loop on the twin (copacc.cli.closed_loop)
   - predict: default
+  - fleet: default         # the fleet job (copacc.cli.fleet)
+  - engine: local          # where independent tasks run: a local Dask cluster, or engine.address=tcp://host:8786
   - _self_
   - experiment: null
   - hparams_search: null   # an Optuna search space (copacc.cli.search); conf/hparams_search/
