@@ -28,7 +28,7 @@ def test_the_explicit_package_list_names_every_package_of_the_source_tree() -> N
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
     found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "copacc").rglob("__init__.py")
              if "__pycache__" not in p.parts}
-    assert listed == found | {"copacc.conf"}
+    assert listed == found | {"copacc.conf", "hydra_plugins", "hydra_plugins.copacc_dask_launcher"}
 
 
 def test_the_lock_pins_every_dependency_with_hashes_and_torch_as_its_cpu_build() -> None:

@@ -34,7 +34,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("run", "search"),               # the tasks: train-and-log, sweeps, leaderboard, results, the Optuna search
     ("evaluate", "export"),          # protocols, metrics, statistics, the leaderboard's tables; ONNX export, the fast runtime
     ("zoo",),                        # the models: every stage and end-to-end baseline
-    ("data", "detect", "tracking"),  # twin, ingestion, EventSet; overtake detection; the MLflow store
+    ("data", "detect", "tracking", "engine"),  # twin, ingestion, EventSet; overtake detection; the MLflow store; the Dask engine
     ("core",),                       # copacc/*.py: paths, locks, plots
 )
 
