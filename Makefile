@@ -22,7 +22,7 @@ TEST_WORKERS ?= 2
 install_torch = $(1)/bin/pip install --quiet --no-deps --require-hashes --no-index -r $(VENV)/torch.lock 2>/dev/null \
   || $(1)/bin/pip install --quiet --no-deps --require-hashes --index-url $(TORCH_INDEX) -r $(VENV)/torch.lock
 
-.PHONY: run test lint test-slow test-all results crossover personalise calibration docs bench bench-serve bench-fleet lock check-lowest venv deps unlocked clean
+.PHONY: run test lint test-slow test-all results crossover personalise calibration fleet docs bench bench-serve bench-fleet lock check-lowest venv deps unlocked clean
 
 venv: $(STAMP)
 
@@ -79,6 +79,13 @@ personalise: $(STAMP)
 calibration: $(STAMP)
 	$(PY) -m copacc.cli.calibration
 
+# The fleet job on the twin's 100-driver fleet (personal / population / prior per driver, the learning
+# curve, the break-even), then docs/fleet.md and the README's fleet block from its MLflow run.
+FLEET_ARGS ?=
+fleet: $(STAMP)
+	$(PY) -m copacc.cli.fleet experiment=fleet $(FLEET_ARGS)
+	$(PY) -m copacc.cli.fleet_page
+
 # Rewrite the generated blocks of README.md and docs/*.md from the default twin (copacc.run.docs).
 docs: $(STAMP)
 	$(PY) -m copacc.cli.docs
@@ -91,8 +98,10 @@ bench: $(STAMP)
 bench-serve: $(STAMP)
 	$(PY) benchmarks/bench_serve.py
 
+# Cost against fleet size (simulation, EventSet build, the pooled fit; serial vs the engine) and the
+# scalable Ward's agreement with Ward: benchmarks/results/ and the README's bench-fleet block.
 bench-fleet: $(STAMP)
-	$(PY) benchmarks/bench_twin.py --fleet
+	$(PY) benchmarks/bench_fleet.py --readme
 
 # Re-resolve requirements.lock (newest releases within pyproject.toml's bounds, for CPython 3.11 on
 # Linux x86_64, with hashes), then `make test`. uv comes from the lock itself.

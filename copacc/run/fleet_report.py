@@ -112,23 +112,22 @@ def log_fleet(cfg: DictConfig, fc: Any, es: Any, es_dir: Path, rows: pd.DataFram
 
 
 def _children(exp: str, parent: str, rows: pd.DataFrame, metric: str, seed: int) -> None:
-    from tqdm.auto import tqdm
-
     from copacc import tracking
     cols = _metric_cols(rows)
-    for d, g in tqdm(rows.groupby("driver", sort=True), desc="fleet: child runs", unit="driver"):
-        with tracking.start_run(exp, run_name=f"{d} · seed {seed}", parent_run_id=parent,
-                                tags={"driver": d, "app": "fleet"}):
-            m: dict[str, float] = {}
-            for v in ("personal", "population", "prior"):
-                h = g[(g["variant"] == v) & (g["size"] == ("-" if v == "population" else "all"))]
-                if len(h):
-                    m.update({variant_key(v, c): h[c].iloc[0] for c in cols if np.isfinite(h[c].iloc[0])})
-            tracking.log_metrics(m)
-            for v in ("personal", "prior"):
-                for _, r in g[(g["variant"] == v) & np.isfinite(g[metric])].iterrows():
-                    tracking.log_metrics({f"curve/{v}/{metric}": r[metric]}, step=int(r["n_train"]))
-            errs = g[g["error"].fillna("") != ""]
-            if len(errs):
-                tracking.set_tags({"fit_errors": "; ".join(f"{r['variant']}@{r['size']}: {r['error']}"
-                                                            for _, r in errs.iterrows())})
+    children = []
+    for d, g in rows.groupby("driver", sort=True):
+        m: dict[str, float] = {}
+        for v in ("personal", "population", "prior"):
+            h = g[(g["variant"] == v) & (g["size"] == ("-" if v == "population" else "all"))]
+            if len(h):
+                m.update({variant_key(v, c): float(h[c].iloc[0]) for c in cols if np.isfinite(h[c].iloc[0])})
+        hist = {f"curve/{v}/{metric}": [(int(r["n_train"]), float(r[metric]))
+                                        for _, r in g[(g["variant"] == v) & np.isfinite(g[metric])].iterrows()]
+                for v in ("personal", "prior")}
+        tags = {"driver": d, "app": "fleet"}
+        errs = g[g["error"].fillna("") != ""]
+        if len(errs):
+            tags["fit_errors"] = "; ".join(f"{r['variant']}@{r['size']}: {r['error']}" for _, r in errs.iterrows())
+        children.append({"name": f"{d} · seed {seed}", "tags": tags, "metrics": m, "histories": hist})
+    tracking.log_child_runs(exp, parent, children)
+    _log.info("fleet: %d child runs logged under %s", len(children), parent)

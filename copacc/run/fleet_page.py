@@ -1,0 +1,203 @@
+"""``make fleet``'s page: docs/fleet.md and the README's fleet block, written from a fleet run.
+
+:func:`write_fleet_page` reads the newest FINISHED fleet parent run of the experiment (or the one
+given) from the MLflow store — its tables ``learning_curve.csv`` and ``fleet_drivers.csv``, its
+figure, params and tags — and writes ``docs/fleet.md`` (the learning curve with its intervals, the
+break-even, the personal / population / prior comparison on every metric, the failures and skips,
+how to reproduce it) and the block between ``<!-- fleet:headline -->`` markers in the README. Every
+number is what that run measured.
+
+Examples
+--------
+>>> ci(0.1234, 0.1, 0.15)
+'0.123 [0.100, 0.150]'
+"""
+
+from __future__ import annotations
+
+import logging
+import shutil
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+__all__ = ["write_fleet_page", "ci", "comparison_table", "FLEET_COMMAND"]
+
+_log = logging.getLogger("copacc.fleet")
+_START, _END = "<!-- fleet:headline -->", "<!-- /fleet:headline -->"
+#: the command `make fleet` runs (the README cites it)
+FLEET_COMMAND = "python -m copacc.cli.fleet experiment=fleet"
+
+
+def ci(m: float, lo: float, hi: float, fmt: str = "{:.3f}") -> str:
+    """``mean [low, high]``."""
+    if not np.isfinite(m):
+        return "–"
+    return f"{fmt.format(m)} [{fmt.format(lo)}, {fmt.format(hi)}]"
+
+
+def comparison_table(rows: pd.DataFrame, metrics: list[str], n_boot: int, seed: int) -> pd.DataFrame:
+    """Mean over drivers of every metric for the three variants at size ``all`` (population: its only
+    row), each with its bootstrap interval over drivers, and the paired difference personal − population
+    and prior − population."""
+    from copacc.evaluate.statistics import bootstrap_ci, paired_comparison
+    sel = {"personal": rows[(rows["variant"] == "personal") & (rows["size"] == "all")],
+           "population": rows[rows["variant"] == "population"],
+           "prior": rows[(rows["variant"] == "prior") & (rows["size"] == "all")]}
+    out = []
+    for m in metrics:
+        rec = {"metric": m}
+        vals = {v: g.set_index("driver")[m].dropna() for v, g in sel.items()}
+        for v, x in vals.items():
+            if len(x) >= 2:
+                b = bootstrap_ci(x.to_numpy(), n_boot=n_boot, random_state=seed)
+                rec[v] = ci(b.estimate, b.low, b.high, "{:.4g}")
+        for v in ("personal", "prior"):
+            common = vals[v].index.intersection(vals["population"].index)
+            if len(common) >= 2:
+                p = paired_comparison(vals[v].loc[common].to_numpy(), vals["population"].loc[common].to_numpy(),
+                                      n_boot=n_boot, random_state=seed)
+                rec[f"{v} − population"] = ci(p.mean_diff, p.low, p.high, "{:+.3g}")
+        out.append(rec)
+    return pd.DataFrame(out)
+
+
+def _latest(experiment: str) -> pd.Series:
+    from copacc import tracking
+    runs = tracking.runs_frame(experiment)
+    if runs.empty:
+        raise ValueError(f"no runs in MLflow experiment {experiment!r} (store {tracking.store_label()}): "
+                         f"run `{FLEET_COMMAND}` first")
+    par = "tags.mlflow.parentRunId"
+    parents = runs[(runs["status"] == "FINISHED") & (runs[par].isna() if par in runs else True)]
+    if parents.empty:
+        raise ValueError(f"no FINISHED fleet run in experiment {experiment!r}")
+    return parents.sort_values("start_time").iloc[-1]
+
+
+def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
+                     experiment: str = "fleet", run_id: str | None = None) -> Path:
+    """Write ``docs/fleet.md``, ``docs/fleet/`` (figure, tables) and the README block from a fleet run."""
+    from copacc import tracking
+    from copacc.evaluate.metrics import PROFILE_METRICS
+    from copacc.run.results import replace_block
+
+    runs = tracking.runs_frame(experiment)
+    run = runs[runs["run_id"] == run_id].iloc[0] if run_id else _latest(experiment)
+    rid = str(run["run_id"])
+    figdir = Path(docs) / "fleet"
+    if figdir.exists():
+        shutil.rmtree(figdir)
+    figdir.mkdir(parents=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        t = Path(tmp)
+        curve = pd.read_csv(tracking.download_artifact(rid, "tables/learning_curve.csv", t / "a"), dtype={"size": str})
+        rows = pd.read_csv(tracking.download_artifact(rid, "tables/fleet_drivers.csv", t / "b"), dtype={"size": str},
+                           keep_default_na=False, na_values=[""])
+        for name in ("learning_curve.png", "learning_curve.svg"):
+            shutil.copy(tracking.download_artifact(rid, f"figures/{name}", t / "c"), figdir / name)
+    p = lambda k: run.get(f"params.{k}", "")
+    tg = lambda k: run.get(f"tags.{k}", "")
+    metric = str(p("fleet.metric"))
+    seed = int(p("seed") or 0)
+    n_boot = int(p("fleet.n_boot") or 2000)
+    curve.to_csv(figdir / "learning_curve.csv", index=False)
+    comp = comparison_table(rows, [f"test/{s}/{m}" for s in ("override", "all") for m in PROFILE_METRICS],
+                            n_boot, seed)
+    comp.to_csv(figdir / "comparison.csv", index=False)
+    label, n_drv = tg("config_label"), tg("n_drivers")
+    secs = float(run.get("metrics.time/fleet_s", float("nan")))
+    be_p, be_q = tg("break_even_personal"), tg("break_even_prior")
+
+    def n_of(v: str, s: str) -> str:
+        r = curve[(curve["variant"] == v) & (curve["size"] == s)]
+        return f"{r['n_train'].iloc[0]:.0f}" if len(r) else "?"
+
+    def be_text(v: str, s: str) -> str:
+        if s in ("", "None"):
+            return (f"the {v} model does not beat the population model (with its whole interval) at any size, "
+                    f"up to all of the driver's training events (median {n_of(v, 'all')})")
+        return f"the {v} model beats the population model from size **{s}** (median {n_of(v, s)} training events)"
+    lines = ["| variant | size | median n | drivers | mean [95 % CI] | Δ vs population [95 % CI] | p (Wilcoxon) |",
+             "|---|---|---|---|---|---|---|"]
+    first_pop = curve.index[curve["variant"] == "population"].min()
+    for i, r in curve.iterrows():
+        if r["variant"] == "population":
+            if i != first_pop:
+                continue                                 # the population does not depend on n: one row
+            r = r.copy()
+            r["size"], r["n_train"] = "any", float("nan")
+        d = "" if r["variant"] == "population" else ci(r["diff"], r["diff_low"], r["diff_high"], "{:+.4f}")
+        pv = "" if r["variant"] == "population" or not np.isfinite(r["p_value"]) else f"{r['p_value']:.2g}"
+        lines.append(f"| {r['variant']} | {r['size']} | {r['n_train']:.0f} | {r['n_drivers']} | "
+                     f"{ci(r['mean'], r['low'], r['high'], '{:.4f}')} | {d} | {pv} |".replace("| nan |", "| – |"))
+    fails = rows[(rows["variant"] == "personal") & (rows["error"].fillna("") != "")]
+    fail_txt = ("" if fails.empty else
+                "\nPersonal fits that could not be made (counted as missing at that size, not as errors of the "
+                "model): " + ", ".join(f"size {s}: {len(g)} driver(s) ({g['error'].iloc[0].split(':')[0]})"
+                                       for s, g in fails.groupby("size")) + ".\n")
+    headline = (f"On the twin's fleet of {n_drv} drivers ({label}, seed {seed}), scored by `{metric}` on each "
+                f"driver's held-out events: {be_text('personal', be_p)}; {be_text('prior', be_q)}. "
+                f"Measured by `{FLEET_COMMAND}` (then `python -m copacc.cli.fleet_page`); "
+                f"MLflow run `{rid[:8]}`, {secs:.0f} s on this 2-core machine. Details: [docs/fleet.md](docs/fleet.md).")
+    comp_md = ["| metric | personal (all events) | population | prior (all events) | personal − population | prior − population |",
+               "|---|---|---|---|---|---|"]
+    for _, r in comp.iterrows():
+        comp_md.append("| " + " | ".join(str(r.get(c, "–")) if pd.notna(r.get(c, None)) else "–" for c in
+                                          ["metric", "personal", "population", "prior", "personal − population",
+                                           "prior − population"]) + " |")
+    page = f"""# A fleet of drivers: personal, population and prior models
+
+<!-- generated by python -m copacc.cli.fleet_page from MLflow run {rid}; do not edit by hand -->
+
+{headline.replace("(docs/fleet.md)", "(fleet.md)").replace(" Details: [docs/fleet.md](fleet.md).", "")}
+
+**What is compared.** Every driver's training-mode events (`protocol.train_modes`) are split into a
+seeded training order and held-out test events (share `fleet.test_size` = {p('fleet.test_size')},
+stratified by mode). Each driver is then served three ways, all scored on the same test events:
+
+* **personal** — the model (`{label}`) fitted on the driver's own first *n* training events;
+* **population** — the same model fitted on the drivers of the other {p('fleet.population_folds')} − 1
+  folds: it never saw this driver (a new driver's cold start);
+* **prior** — the population's prediction plus the driver's mean residual profile shrunk by partial
+  pooling, `w(n) = n τ² / (n τ² + σ²)` per profile point, σ² and τ² estimated over the fleet's
+  training residuals (Gelman & Hill 2007, ch. 12; Efron & Morris 1975).
+
+Intervals are percentile bootstraps over drivers ({n_boot} resamples); Δ is the mean per-driver
+difference to the population model with its bootstrap interval. The break-even is the smallest size
+whose whole interval of Δ is below zero.
+
+![learning curve](fleet/learning_curve.png)
+
+## Learning curve: `{metric}`
+
+{chr(10).join(lines)}
+{fail_txt}
+## Personal vs population vs prior, every metric (size all)
+
+{chr(10).join(comp_md)}
+
+## The job
+
+* drivers: {n_drv} ({tg('n_computed')} computed in the run, {tg('n_reused')} reused from the task store,
+  {tg('n_failed')} failed{': ' + tg('failed_drivers') if tg('failed_drivers') else ''}, {tg('n_skipped')} skipped);
+* engine: `{tg('engine')}` ({p('engine.n_workers')} workers), {secs:.0f} s end to end (data set from the cache);
+* EventSet fingerprint `{tg('dataset_fingerprint')[:16]}`, commit `{tg('git_commit')[:10]}`;
+* tables: [learning_curve.csv](fleet/learning_curve.csv), [comparison.csv](fleet/comparison.csv); per driver:
+  the run's `tables/fleet_drivers.csv` and its child runs in MLflow.
+
+Reproduce: `{FLEET_COMMAND}` (the 100-driver twin is simulated into the cache the first time), then
+`python -m copacc.cli.fleet_page` — or `make fleet` for both.
+"""
+    out = Path(docs) / "fleet.md"
+    out.write_text(page)
+    if readme is not None and Path(readme).is_file():
+        text = Path(readme).read_text()
+        if _START in text:
+            block = f"{headline}\n\n" + "\n".join(lines) + "\n"
+            Path(readme).write_text(replace_block(text, "\n" + block, _START, _END))
+        else:
+            _log.warning("%s has no %s block: only %s written", readme, _START, out)
+    return out
