@@ -54,10 +54,10 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check copacc tests benchmarks
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -m slow -q -n $(TEST_WORKERS)
+	$(PY) -m pytest -m slow -q -n $(TEST_WORKERS) --dist loadgroup
 
 test-all: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_WORKERS)
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 # The default leaderboard (paper pipeline, ablations, end-to-end baselines; protocol cv) on the
 # default twin, then docs/results.md and the README's headline table from the MLflow store.

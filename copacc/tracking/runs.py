@@ -17,6 +17,7 @@ import mlflow.pyfunc
 import numpy as np
 from mlflow import MlflowClient
 from mlflow.entities import Metric, Param
+from mlflow.exceptions import MlflowException
 
 if TYPE_CHECKING:
     import pandas as pd
@@ -460,8 +461,21 @@ def log_dataset(frame: Any, name: str, digest: str, source: str, context: str = 
     with warnings.catch_warnings():     # MLflow registers its local-file source class twice: harmless
         warnings.filterwarnings("ignore", message="The specified dataset source can be interpreted in multiple ways")
         ds = from_pandas(frame, source=source, name=name, digest=digest[:36], targets=targets)
-    from copacc.tracking.store import _store_lock
+    from copacc.tracking.store import _store_lock, is_default_store
     # MLflow's SQL store checks whether the data set exists, then inserts it: two sweep jobs logging the
-    # same data set at once both insert, and one fails on the UNIQUE constraint — serialise them
-    with _store_lock():
-        mlflow.log_input(ds, context=context)
+    # same data set at once both insert, and one fails on the UNIQUE constraint — serialise them on the
+    # local store; a shared store's writers are on other machines, so there the loser retries (and
+    # then finds the data set the winner inserted)
+    if is_default_store():
+        with _store_lock():
+            mlflow.log_input(ds, context=context)
+        return
+    for attempt in range(4):
+        try:
+            mlflow.log_input(ds, context=context)
+            return
+        except MlflowException as err:
+            if attempt == 3 or not any(w in str(err) for w in ("UNIQUE", "unique", "duplicate", "already exists")):
+                raise
+            _log.info("log_dataset: %s was inserted by another writer meanwhile; retrying", name)
+            time.sleep(0.2 * (attempt + 1))
