@@ -22,6 +22,7 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,6 +98,7 @@ class BuildReport:
     kept: int
     skipped: pd.DataFrame        # trip, event, reason
     fixes: list[str]
+    reused_trips: list[str] = field(default_factory=list)     # from the task folder of an interrupted build
 
     def log(self) -> None:
         _log.info("EventSet build: kept %d event(s), skipped %d", self.kept, len(self.skipped))
@@ -225,9 +227,46 @@ def _trip_events(unit: tuple[str, pd.DataFrame, Path, ChannelMap | None, BuildCo
     return r, s, [f"{path.name}: {f}" for f in sf.fixes], None
 
 
+def _keyed_trips(units: list[tuple[Any, ...]], task_dir: Path, engine: Any, progress: bool
+                 ) -> tuple[list[Any], list[str]]:
+    """:func:`_trip_events` of every unit through a :class:`copacc.engine.TaskStore` in ``task_dir``."""
+    import hashlib
+    import json
+    from dataclasses import asdict
+
+    from copacc.data.provenance import BUILD_SOURCES, source_digest
+    from copacc.engine import Engine, TaskStore, run_keyed
+    store, outs = TaskStore(task_dir), {}
+    code = source_digest(BUILD_SOURCES)
+    items, idents = {}, {}
+    for u in units:
+        trip, g, log_dir, cmap, cfg, ti = u
+        try:
+            st = _find_log(log_dir, trip).stat()
+            log_id = f"{st.st_size}:{st.st_mtime_ns}"
+        except (ValueError, OSError) as err:          # recorded as a skip by _trip_events, not keyed
+            log_id = f"missing:{err}"
+        idents[trip] = hashlib.sha256(json.dumps(
+            [log_id, g.to_dict("list"), ti, asdict(cfg), None if cmap is None else repr(cmap)],
+            sort_keys=True, default=str).encode()).hexdigest()[:16]
+        items[trip] = u
+    # the fingerprint argument carries each trip's own identity through its unit name
+    keyed = {f"{t}.{idents[t]}": u for t, u in items.items()}
+    with contextlib.nullcontext(engine) if engine is not None else Engine(backend="serial", progress=progress) as eng:
+        r = run_keyed(eng, store, _trip_events, keyed, fingerprint="eventset-trips", config={"code": code},
+                      desc="eventset: trips")
+    if r.errors:
+        k, err = next(iter(r.errors.items()))
+        raise RuntimeError(f"the EventSet build failed on trip {k.rsplit('.', 1)[0]}: {err}")
+    for k in keyed:
+        outs[k] = r.values[k]
+    return [outs[k] for k in keyed], [k.rsplit(".", 1)[0] for k in r.reused]
+
+
 def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, channel_map: ChannelMap | None = None,
                    trips: str | Path | pd.DataFrame | None = None, cfg: BuildConfig | None = None,
-                   progress: bool = True, engine: Any = None) -> tuple[EventSet, BuildReport]:
+                   progress: bool = True, engine: Any = None,
+                   task_dir: str | Path | None = None) -> tuple[EventSet, BuildReport]:
     """Build the EventSet of all annotated events in ``log_dir``.
 
     Trips are independent: with an entered :class:`copacc.engine.Engine` each trip is one task on its
@@ -249,6 +288,11 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
         Show a progress bar over trips.
     engine : copacc.engine.Engine, optional
         Run the trips on this engine (entered); None: in this process.
+    task_dir : path, optional
+        Keep each trip's result here as it completes, keyed by (trip, the log file's name, size and
+        modification time, the annotations of the trip, the build config, the channel map, the code):
+        a build that was interrupted resumes with the trips that are missing. The caller removes
+        the folder once the EventSet is saved.
     """
     cfg = cfg or BuildConfig()
     log_dir = Path(log_dir)
@@ -257,7 +301,10 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
     ann = check_annotations(annotations) if isinstance(annotations, pd.DataFrame) else read_annotations(annotations)
     info = {} if trips is None else {r.trip: r._asdict() for r in read_trips(trips).itertuples()}
     units = [(str(trip), g, log_dir, channel_map, cfg, info.get(trip)) for trip, g in ann.groupby("trip", sort=False)]
-    if engine is None:
+    reused: list[str] = []
+    if task_dir is not None:
+        outs, reused = _keyed_trips(units, Path(task_dir), engine, progress)
+    elif engine is None:
         from tqdm.auto import tqdm
         outs = [_trip_events(u) for u in tqdm(units, desc="eventset: trips", unit="trip", disable=not progress)]
     else:                                        # one task per trip; a task's own error is data (see _trip_events)
@@ -281,7 +328,7 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
         if len(failed) > 1:
             _log.error("no trip of %d could be read; the first error follows", len(failed))
         raise failed[0]
-    report = BuildReport(len(rows), pd.DataFrame(skipped, columns=["trip", "event", "reason"]), fixes)
+    report = BuildReport(len(rows), pd.DataFrame(skipped, columns=["trip", "event", "reason"]), fixes, reused)
     report.log()
     if report.kept + len(report.skipped) != len(ann):             # the promise: nothing is lost silently
         raise RuntimeError(f"{log_dir}: {len(ann)} annotated event(s) but {report.kept} kept + "

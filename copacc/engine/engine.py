@@ -29,13 +29,14 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import traceback
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["Engine", "Outcome", "BACKENDS"]
+__all__ = ["Engine", "Outcome", "BACKENDS", "quiet_logger"]
 
 _log = logging.getLogger("copacc.engine")
 
@@ -53,6 +54,20 @@ class Outcome:
     @property
     def ok(self) -> bool:
         return self.error is None
+
+
+@contextlib.contextmanager
+def quiet_logger(name: str, level: int = logging.WARNING) -> Iterator[None]:
+    """Logger ``name`` at ``level`` or above within the block. Dask's INFO lines (workers starting,
+    connections) otherwise reach an app's console: distributed leaves its loggers to the root
+    logger's handlers when it is imported after the app configured logging, as under Hydra."""
+    logger = logging.getLogger(name)
+    old = logger.level
+    logger.setLevel(max(level, logger.getEffectiveLevel()))
+    try:
+        yield
+    finally:
+        logger.setLevel(old)
 
 
 def _guarded(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
@@ -110,7 +125,9 @@ class Engine:
         self._check()
         self.client_ = None
         self.cluster_ = None
+        self._quiet = contextlib.ExitStack()
         if self.backend == "dask":
+            self._quiet.enter_context(quiet_logger("distributed"))
             from distributed import Client, LocalCluster
             if self.address:
                 self.client_ = Client(str(self.address), timeout="30s")
@@ -129,6 +146,8 @@ class Engine:
         if getattr(self, "cluster_", None) is not None:
             self.cluster_.close()
         self.client_ = self.cluster_ = None
+        if getattr(self, "_quiet", None) is not None:
+            self._quiet.close()
 
     @property
     def n_slots(self) -> int:

@@ -126,20 +126,6 @@ def _working_dir(path: str | None) -> Iterator[None]:
             os.chdir(old)
 
 
-@contextlib.contextmanager
-def _quiet(name: str, level: int) -> Iterator[None]:
-    """Logger ``name`` at ``level`` or above within the block. Dask's INFO lines (workers starting,
-    connections) otherwise reach Hydra's console: distributed leaves its loggers to the root logger's
-    handlers when it is imported after the app configured logging, as under Hydra."""
-    logger = logging.getLogger(name)
-    old = logger.level
-    logger.setLevel(max(level, logger.getEffectiveLevel()))
-    try:
-        yield
-    finally:
-        logger.setLevel(old)
-
-
 def _failed(overrides: Sequence[str], err: BaseException) -> JobReturn:
     """A FAILED ``JobReturn`` carrying ``err``, as Hydra's ``run_job`` makes for a task that raised."""
     ret = JobReturn(overrides=list(overrides), status=JobStatus.FAILED)
@@ -286,8 +272,7 @@ class DaskLauncher(Launcher):
                 continue
             jobs.append(_Job(num, tuple(overrides), cfg, self.hydra_context, self.task_function, state))
         if jobs:
-            with _quiet("distributed", logging.WARNING), \
-                    Engine(backend="dask", address=self.address, n_workers=self.n_workers,
+            with Engine(backend="dask", address=self.address, n_workers=self.n_workers,
                            threads_per_worker=self.threads_per_worker, memory_limit=self.memory_limit,
                            progress=False) as eng:
                 out.update(_run_all(eng.client_, jobs, str(self.config.hydra.job.name)))

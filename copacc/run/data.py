@@ -18,6 +18,7 @@ import dataclasses
 import hashlib
 import json
 import logging
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -87,9 +88,11 @@ def get_eventset(cfg: DictConfig, quiet: bool = False, engine: Any = None) -> tu
         with file_lock(out.parent / f".{out.name}.lock"):      # sweep workers: one builds, the others reuse
             if (out / "eventset.json").is_file() and not cfg.force:
                 return EventSet.load(out), ds, out
+            parts = out.parent / f".{out.name}.trips"       # per-trip results: an interrupted build resumes
             es, _ = build_eventset(logs, ann, channel_map=None, trips=trips, cfg=bcfg,
-                                   progress=bool(cfg.progress) and not quiet, engine=engine)
+                                   progress=bool(cfg.progress) and not quiet, engine=engine, task_dir=parts)
             es.save(out)
+            shutil.rmtree(parts, ignore_errors=True)
             return es, ds, out
     logs = Path(cfg.logs)
     ann = Path(cfg.annotations) if cfg.annotations else logs.parent / "annotations.csv"
@@ -106,10 +109,12 @@ def get_eventset(cfg: DictConfig, quiet: bool = False, engine: Any = None) -> tu
                 _log.info("reused the EventSet of these logs %s (same files, annotations, map and build config)", out)
                 return old, None, out
             _log.info("%s holds an EventSet of other inputs: rebuilding it", out)
+        parts = out.parent / f".{out.name}.trips"           # per-trip results: an interrupted build resumes
         es, _ = build_eventset(logs, ann, channel_map=cmap, trips=trips, cfg=bcfg,
-                               progress=bool(cfg.progress) and not quiet, engine=engine)
+                               progress=bool(cfg.progress) and not quiet, engine=engine, task_dir=parts)
         es.meta["inputs_key"] = key
         es.save(out)
+        shutil.rmtree(parts, ignore_errors=True)
     return es, None, out
 
 

@@ -110,6 +110,7 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
     label, n_drv = tg("config_label"), tg("n_drivers")
     secs = float(run.get("metrics.time/fleet_s", float("nan")))
     be_p, be_q = tg("break_even_personal"), tg("break_even_prior")
+    command = tg("command") or FLEET_COMMAND
 
     def n_of(v: str, s: str) -> str:
         r = curve[(curve["variant"] == v) & (curve["size"] == s)]
@@ -140,7 +141,7 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
                                        for s, g in fails.groupby("size")) + ".\n")
     headline = (f"On the twin's fleet of {n_drv} drivers ({label}, seed {seed}), scored by `{metric}` on each "
                 f"driver's held-out events: {be_text('personal', be_p)}; {be_text('prior', be_q)}. "
-                f"Measured by `{FLEET_COMMAND}` (then `python -m copacc.cli.fleet_page`); "
+                f"Measured by `{command}` (then `python -m copacc.cli.fleet_page`); "
                 f"MLflow run `{rid[:8]}`, {secs:.0f} s on this 2-core machine. Details: [docs/fleet.md](docs/fleet.md).")
     comp_md = ["| metric | personal (all events) | population | prior (all events) | personal − population | prior − population |",
                "|---|---|---|---|---|---|"]
@@ -188,7 +189,7 @@ whose whole interval of Δ is below zero.
 * tables: [learning_curve.csv](fleet/learning_curve.csv), [comparison.csv](fleet/comparison.csv); per driver:
   the run's `tables/fleet_drivers.csv` and its child runs in MLflow.
 
-Reproduce: `{FLEET_COMMAND}` (the 100-driver twin is simulated into the cache the first time), then
+Reproduce: `{command}` (the 100-driver twin is simulated into the cache the first time), then
 `python -m copacc.cli.fleet_page` — or `make fleet` for both.
 """
     out = Path(docs) / "fleet.md"

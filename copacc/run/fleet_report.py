@@ -30,6 +30,16 @@ __all__ = ["log_fleet", "variant_key", "fleet_metrics"]
 _log = logging.getLogger("copacc.fleet")
 
 
+def _command() -> str:
+    """The command line of this fleet job (Hydra's overrides), for the page's "reproduce" line."""
+    try:
+        from hydra.core.hydra_config import HydraConfig
+        over = list(HydraConfig.get().overrides.task)
+    except ValueError:                                   # not inside a Hydra app (a test, a notebook)
+        return ""
+    return " ".join(["python -m copacc.cli.fleet", *over])
+
+
 def variant_key(variant: str, key: str) -> str:
     """The metric name of ``key`` for ``variant``: the personal model keeps the training run's name."""
     return key if variant == "personal" else f"{variant}/{key}"
@@ -75,7 +85,7 @@ def log_fleet(cfg: DictConfig, fc: Any, es: Any, es_dir: Path, rows: pd.DataFram
             "n_reused": len(per.reused), "n_failed": len(failed), "failed_drivers": ",".join(sorted(failed)),
             "n_skipped": len(skipped), "skipped_drivers": ",".join(skipped["driver"].astype(str)),
             "break_even_personal": str(be["personal"]), "break_even_prior": str(be["prior"]),
-            "eventset": str(es_dir), "config_label": label}
+            "eventset": str(es_dir), "config_label": label, "command": _command()}
     exp = fc.experiment
     with tracking.start_run(exp, run_name=f"fleet · {label} · {len(folds)} drivers · seed {int(cfg.seed)}",
                             tags=tags) as run:
