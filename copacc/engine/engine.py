@@ -206,16 +206,30 @@ class Engine:
                     done(Outcome(k, v if ok else None, None if ok else v))
             else:
                 from distributed import as_completed
-                futs = {self.client_.submit(_guarded, fn, it, key=f"{desc}-{k}", pure=False): k
-                        for k, it in zip(keys, items)}
-                for fut in as_completed(futs):
-                    k = futs[fut]
+                # at most one task per worker slot in flight: a task queued behind one that kills its
+                # worker would otherwise be counted as a suspect too and fail with it (KilledWorker)
+                pending = iter(zip(keys, items))
+                futs: dict[Any, str] = {}
+                ac = as_completed()
+
+                def submit_next() -> None:
+                    nxt = next(pending, None)
+                    if nxt is not None:
+                        f = self.client_.submit(_guarded, fn, nxt[1], key=f"{desc}-{nxt[0]}", pure=False)
+                        futs[f] = nxt[0]
+                        ac.add(f)
+
+                for _ in range(self.n_slots):
+                    submit_next()
+                for fut in ac:
+                    k = futs.pop(fut)
                     try:
                         ok, v = fut.result()
                     except Exception as err:  # noqa: BLE001 - the worker died (KilledWorker) or the task could not be sent
                         ok, v = False, f"{type(err).__name__}: {err}"
                     done(Outcome(k, v if ok else None, None if ok else v))
                     fut.release()
+                    submit_next()
         finally:
             bar.close()
         return [out[k] for k in keys]
