@@ -9,7 +9,7 @@ dask-jobqueue / dask-kubernetes) — the same code either way. ``backend="serial
 this process, one after the other (the reference the engine is compared with).
 
 Why Dask rather than Ray: the distributed scheduler is pure-Python wheels (no raylet or object
-store reserving a share of RAM), a local cluster of 2 processes starts in about a second on a
+store reserving a share of RAM), a local cluster of 2 processes starts within seconds on a
 2-core machine, futures carry our own keys, and a worker process that dies is replaced and its
 task re-run elsewhere (``allowed-failures``) before the task is declared failed.
 

@@ -238,8 +238,8 @@ def log_child_runs(experiment: str, parent_run_id: str, children: Sequence[Mappi
 
     Each child is a mapping with ``name``, ``tags``, ``metrics`` (name -> value, step 0) and optionally
     ``histories`` (name -> list of (step, value)). One client and one ``log_batch`` per child (runs
-    created, filled and ended without becoming the active run): about ten times faster than a
-    ``start_run`` block per child on the SQLite store. Non-finite values are skipped.
+    created, filled and ended without becoming the active run), sparing the per-run setup of a
+    ``start_run`` block per child. Non-finite values are skipped.
 
     Returns
     -------
