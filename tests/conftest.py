@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
@@ -68,6 +69,24 @@ def _one_openmp_thread():
     from threadpoolctl import threadpool_limits
     with threadpool_limits(limits=1, user_api="openmp"):
         yield
+
+
+#: set in-process by copacc.tracking.point_mlflow (and MLflow's set_tracking_uri), not by monkeypatch
+_TRACKING_ENV = ("MLFLOW_TRACKING_URI", "COPACC_POINTED_URI")
+
+
+@pytest.fixture(autouse=True)
+def _tracking_env_restored():
+    """Every test leaves the tracking variables of the environment as it found them. Apps run
+    in-process point MLflow at their store by writing them; left behind, a later test's subprocess
+    (a fresh install's app, say) would take the stale URI for one its user had set."""
+    before = {k: os.environ.get(k) for k in _TRACKING_ENV}
+    yield
+    for k, v in before.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 # --- tracking stores (tests of copacc.tracking) ---

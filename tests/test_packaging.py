@@ -70,7 +70,8 @@ def test_the_wheel_installed_in_a_fresh_venv_runs_outside_the_checkout(tmp_path:
     _run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", str(wheel)])
     work = tmp_path / "work"
     work.mkdir()
-    env = {k: v for k, v in os.environ.items() if not k.startswith("COPACC_") and k != "PYTHONPATH"}
+    env = {k: v for k, v in os.environ.items()                # a user's shell: no copacc, no tracking URI
+           if not k.startswith("COPACC_") and k not in ("PYTHONPATH", "MLFLOW_TRACKING_URI")}
     env["COLUMNS"] = "160"
     site = Path(_run([str(py), "-c", "import copacc, pathlib; print(pathlib.Path(copacc.__file__).parent)"],
                      cwd=work, env=env).stdout.strip())
