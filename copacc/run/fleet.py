@@ -180,6 +180,7 @@ def run_fleet(cfg: DictConfig) -> FleetOutcome:
     store = TaskStore(Path(fc.task_dir) if fc.task_dir else Path(cfg.cache_dir) / "fleet-tasks")
     with engine:
         es, ds, es_dir = get_eventset(cfg, engine=engine)
+        t_data = time.time() - t0                            # the twin / EventSet: cached, resumed or built
         rows_tm = np.flatnonzero(np.isin(es.mode, modes))
         drivers_all = sorted(set(es.driver[rows_tm].tolist()))
         if fc.max_drivers is not None:
@@ -204,7 +205,8 @@ def run_fleet(cfg: DictConfig) -> FleetOutcome:
                              f"{fc.population_folds} (the twin: twin.n_drivers=100; real logs: a 'driver' column "
                              f"in the trips table)")
         folds = driver_folds(drivers, fc.population_folds, seed=int(cfg.seed))
-        W = es.windows
+        from copacc.zoo.base import needs_windows
+        W = es.windows if needs_windows(model) else None     # (N, C, T) float32: sent to the workers only if read
         base = {"model": _plain(cfg.model), "seed": int(cfg.seed), "train_modes": modes, "test_size": fc.test_size,
                 "min_train_events": fc.min_train_events, "folds": fc.population_folds, "drivers": drivers,
                 "code": code_digest()}
@@ -243,7 +245,7 @@ def run_fleet(cfg: DictConfig) -> FleetOutcome:
     rows = pd.DataFrame([r for d in drivers if d in per.values for r in per.values[d]])
     from copacc.run.fleet_report import log_fleet
     run_id, curve, be = log_fleet(cfg, fc, es, es_dir, rows, per, pop, skipped_df, folds, prior, model_label(cfg),
-                                  seconds=time.time() - t0)
+                                  seconds=time.time() - t0, data_seconds=t_data)
     _log.info("fleet: %d drivers (%d computed, %d reused, %d failed, %d skipped) in %.0f s; break-even %s",
               len(drivers), len(per.computed), len(per.reused), len(per.errors), len(skipped_df), time.time() - t0, be)
     return FleetOutcome(run_id, rows, curve, be, per.computed, per.reused, per.errors, skipped_df,

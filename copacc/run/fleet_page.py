@@ -109,6 +109,9 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
     comp.to_csv(figdir / "comparison.csv", index=False)
     label, n_drv = tg("config_label"), tg("n_drivers")
     secs = float(run.get("metrics.time/fleet_s", float("nan")))
+    data_secs = float(run.get("metrics.time/data_s", float("nan")))
+    data_txt = ("the twin and its EventSet loaded, resumed or built within it" if not np.isfinite(data_secs) else
+                f"of which {data_secs:.0f} s to get the data set and its EventSet (from the cache, or built)")
     be_p, be_q = tg("break_even_personal"), tg("break_even_prior")
     command = tg("command") or FLEET_COMMAND
 
@@ -118,8 +121,11 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
 
     def be_text(v: str, s: str) -> str:
         if s in ("", "None"):
+            r = curve[(curve["variant"] == v) & (curve["size"] == "all")]
+            d = "" if r.empty else (f"; with all of them, Δ = "
+                                    f"{ci(r['diff'].iloc[0], r['diff_low'].iloc[0], r['diff_high'].iloc[0], '{:+.4f}')}")
             return (f"the {v} model does not beat the population model (with its whole interval) at any size, "
-                    f"up to all of the driver's training events (median {n_of(v, 'all')})")
+                    f"up to all of the driver's training events (median {n_of(v, 'all')}{d})")
         return f"the {v} model beats the population model from size **{s}** (median {n_of(v, s)} training events)"
     lines = ["| variant | size | median n | drivers | mean [95 % CI] | Δ vs population [95 % CI] | p (Wilcoxon) |",
              "|---|---|---|---|---|---|---|"]
@@ -134,13 +140,20 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
         pv = "" if r["variant"] == "population" or not np.isfinite(r["p_value"]) else f"{r['p_value']:.2g}"
         lines.append(f"| {r['variant']} | {r['size']} | {r['n_train']:.0f} | {r['n_drivers']} | "
                      f"{ci(r['mean'], r['low'], r['high'], '{:.4f}')} | {d} | {pv} |".replace("| nan |", "| – |"))
-    fails = rows[(rows["variant"] == "personal") & (rows["error"].fillna("") != "")]
+    err = rows["error"].astype(object).where(rows["error"].notna(), "")      # read back: "" comes back as NaN
+    fails = rows[(rows["variant"] == "personal") & (err != "")]
     fail_txt = ("" if fails.empty else
                 "\nPersonal fits that could not be made (counted as missing at that size, not as errors of the "
                 "model): " + ", ".join(f"size {s}: {len(g)} driver(s) ({g['error'].iloc[0].split(':')[0]})"
                                        for s, g in fails.groupby("size")) + ".\n")
+    other = metric.replace("/override/", "/all/")           # the same metric over every test event
+    on_all = ""
+    if other != metric and other in set(comp["metric"]):
+        r = comp.set_index("metric").loc[other]
+        on_all = (f" Over all held-out events (`{other}`, manual drives too): personal − population "
+                  f"{r.get('personal − population', '–')}, prior − population {r.get('prior − population', '–')}.")
     headline = (f"On the twin's fleet of {n_drv} drivers ({label}, seed {seed}), scored by `{metric}` on each "
-                f"driver's held-out events: {be_text('personal', be_p)}; {be_text('prior', be_q)}. "
+                f"driver's held-out events: {be_text('personal', be_p)}; {be_text('prior', be_q)}.{on_all} "
                 f"Measured by `{command}` (then `python -m copacc.cli.fleet_page`); "
                 f"MLflow run `{rid[:8]}`, {secs:.0f} s on this 2-core machine. Details: [docs/fleet.md](docs/fleet.md).")
     comp_md = ["| metric | personal (all events) | population | prior (all events) | personal − population | prior − population |",
@@ -184,7 +197,7 @@ whose whole interval of Δ is below zero.
 
 * drivers: {n_drv} ({tg('n_computed')} computed in the run, {tg('n_reused')} reused from the task store,
   {tg('n_failed')} failed{': ' + tg('failed_drivers') if tg('failed_drivers') else ''}, {tg('n_skipped')} skipped);
-* engine: `{tg('engine')}` ({p('engine.n_workers')} workers), {secs:.0f} s end to end (data set from the cache);
+* engine: `{tg('engine')}` ({p('engine.n_workers')} workers), {secs:.0f} s end to end, {data_txt};
 * EventSet fingerprint `{tg('dataset_fingerprint')[:16]}`, commit `{tg('git_commit')[:10]}`;
 * tables: [learning_curve.csv](fleet/learning_curve.csv), [comparison.csv](fleet/comparison.csv); per driver:
   the run's `tables/fleet_drivers.csv` and its child runs in MLflow.

@@ -70,7 +70,7 @@ def fleet_metrics(rows: pd.DataFrame, curve: pd.DataFrame, metric: str, be: dict
 
 def log_fleet(cfg: DictConfig, fc: Any, es: Any, es_dir: Path, rows: pd.DataFrame, per: Any, pop: Any,
               skipped: pd.DataFrame, folds: dict[str, int], prior: Any, label: str,
-              seconds: float) -> tuple[str, pd.DataFrame, dict[str, str | None]]:
+              seconds: float, data_seconds: float = float("nan")) -> tuple[str, pd.DataFrame, dict[str, str | None]]:
     """Log the fleet job (parent run, children, tables, figure); returns (run id, curve, break-even)."""
     from copacc import tracking
     from copacc.evaluate.fleet import break_even, learning_curve, plot_learning_curve
@@ -94,7 +94,8 @@ def log_fleet(cfg: DictConfig, fc: Any, es: Any, es_dir: Path, rows: pd.DataFram
                              "fleet": OmegaConf.to_container(cfg.fleet, resolve=True),
                              "engine": OmegaConf.to_container(cfg.engine, resolve=True),
                              "protocol.train_modes": list(cfg.protocol.train_modes)})
-        tracking.log_metrics({**fleet_metrics(rows, curve, metric, be), "time/fleet_s": seconds})
+        tracking.log_metrics({**fleet_metrics(rows, curve, metric, be), "time/fleet_s": seconds,
+                             "time/data_s": data_seconds})
         for v in ("personal", "prior", "population"):
             g = curve[(curve["variant"] == v) & curve["mean"].notna() & curve["n_train"].notna()]
             for _, r in g.iterrows():
