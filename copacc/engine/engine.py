@@ -127,8 +127,9 @@ class Engine:
         self.cluster_ = None
         self._quiet = contextlib.ExitStack()
         if self.backend == "dask":
-            self._quiet.enter_context(quiet_logger("distributed"))
+            # imported first: importing distributed sets its loggers back to INFO
             from distributed import Client, LocalCluster
+            self._quiet.enter_context(quiet_logger("distributed"))
             if self.address:
                 self.client_ = Client(str(self.address), timeout="30s")
                 _log.info("engine: Dask cluster at %s (%d workers)", self.address, len(self.client_.scheduler_info()["workers"]))

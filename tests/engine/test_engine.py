@@ -99,3 +99,22 @@ def test_keyed_tasks_run_once_failures_are_retried_and_torn_results_recomputed(t
     with Engine(backend="serial", progress=False) as eng:
         r3 = run_keyed(eng, store, _counted, items, "fp", {"c": 2})   # another config: everything again
     assert sorted(_CALLS) == [0, 1, 3, 4] and r3.reused == []
+
+
+def test_dasks_info_lines_stay_out_of_an_apps_console() -> None:
+    """An app that configured logging at INFO (as Hydra does) and then starts the engine: its own
+    INFO lines reach the console, Dask's (scheduler, workers, connections) do not."""
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+    code = ("import logging; logging.basicConfig(level=logging.INFO, format='%(name)s|%(levelname)s|%(message)s')\n"
+            "from copacc.engine import Engine\n"
+            "with Engine(n_workers=1, progress=False) as eng:\n"
+            "    print(sorted(o.value for o in eng.map(abs, [-1, -2])))\n")
+    r = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and r.stdout.strip() == "[1, 2]", r.stderr[-2000:]
+    lines = [ln for ln in r.stderr.splitlines() if "|" in ln]
+    assert any(ln.startswith("copacc.engine|INFO|engine: local Dask cluster") for ln in lines), r.stderr[-2000:]
+    chatty = [ln for ln in lines if ln.startswith("distributed") and ln.split("|")[1] in ("DEBUG", "INFO")]
+    assert chatty == [], "\n".join(chatty[:5])
