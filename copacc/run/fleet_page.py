@@ -108,6 +108,10 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
                             n_boot, seed)
     comp.to_csv(figdir / "comparison.csv", index=False)
     label, n_drv = tg("config_label"), tg("n_drivers")
+    parts = [str(p(f"model.{slot}._target_")).rsplit(".", 1)[-1] for slot in ("clusterer", "k_selection", "classifier",
+                                                                               "decoder")]
+    if all(x and x != "nan" for x in parts):                 # a hybrid: name its stages (the label names only the family)
+        label = f"{label}: {', '.join(parts)}"
     secs = float(run.get("metrics.time/fleet_s", float("nan")))
     data_secs = float(run.get("metrics.time/data_s", float("nan")))
     data_txt = ("the twin and its EventSet loaded, resumed or built within it" if not np.isfinite(data_secs) else
