@@ -82,6 +82,7 @@ def test_every_driver_gets_three_variants_and_a_child_run_and_a_rerun_reuses_the
     pd.testing.assert_frame_equal(again.curve, out.curve)
 
 
+@pytest.mark.slow
 def test_a_failing_driver_is_recorded_and_the_others_finish(cache, tmp_path, monkeypatch):
     import copacc.run.fleet as fleet
     monkeypatch.setenv("COPACC_MLRUNS", str(tmp_path / "mlruns"))
@@ -167,6 +168,7 @@ def test_a_crashed_job_on_the_dask_engine_recomputes_only_the_missing_drivers(ca
                                rtol=1e-9)                     # the Dask run after the crash = the serial run
 
 
+@pytest.mark.slow
 def test_the_page_and_the_readme_block_are_written_from_the_run(cache, tmp_path, monkeypatch):
     """Every figure of docs/fleet.md and the README block is the run's: the curve's rows, the
     break-even, the comparison (recomputed here from the run's per-driver table), the run id."""
