@@ -1,11 +1,13 @@
-"""The documentation's generated blocks equal what the code prints now, on the default data."""
+"""The documentation's generated blocks are the rendering of their stored records, and the records are
+what the code computes now on the default twin — under the determinism contract (counts and labels
+exactly, floats within the block's tolerance, no fingerprint), so the check passes on any CPU."""
 
 from __future__ import annotations
 
 import pytest
 
 from copacc.cli.docs import pages
-from copacc.run.docs import GENERATORS, blocks, generate
+from copacc.run.docs import GENERATORS, blocks, compute, read_record, record_differences, render
 from copacc.run.results import _END, _START
 from tests.conftest import ROOT
 
@@ -26,17 +28,41 @@ def test_every_benchmark_block_names_the_command_that_writes_it() -> None:
                 assert "`python benchmarks/bench_" in body, f"{page}: block {name!r} does not name its benchmark"
 
 
-@pytest.fixture(scope="module")
-def generated(default_ds, default_es):
-    return generate(set(USED), default_ds, default_es[0])
+DATA_BLOCKS = sorted(n for n in USED if n in GENERATORS and GENERATORS[n].data)
 
 
 @pytest.mark.parametrize("page", sorted(PAGES))
-def test_the_committed_blocks_are_what_the_code_prints(page: str, generated) -> None:
+def test_the_committed_blocks_are_the_rendering_of_their_records(page: str) -> None:
+    """Each data block is its stored record rendered by the code now; a code-only block (the import
+    table) is computed now. Nothing is simulated: the records are checked against the code below."""
     for name, body in blocks(PAGES[page]).items():
         if name.startswith("bench-"):
             continue
-        assert body.strip() == generated[name].strip(), f"{page}: block {name!r} is stale: run make docs"
+        g = GENERATORS[name]
+        rec = read_record(name, ROOT) if g.data else g.compute(None, None)
+        assert body.strip() == render(name, rec).strip(), f"{page}: block {name!r} is stale: run make docs"
+
+
+def test_a_record_that_departs_from_the_code_is_named() -> None:
+    """The comparison of the slow test can fail: a count off by one, or a float beyond the tolerance."""
+    rec = read_record("twin-counts", ROOT)
+    bad = {**rec, "events_by_trip": {**rec["events_by_trip"],
+                                     "data": [row[:2] + [row[2] + 1] + row[3:] for row in rec["events_by_trip"]["data"]]}}
+    assert record_differences("twin-counts", rec, rec) == []
+    assert any("events_by_trip.data[0][2]" in d for d in record_differences("twin-counts", rec, bad))
+    run = read_record("paper-run", ROOT)
+    off = {"metrics": {**run["metrics"], "test/override/mse": run["metrics"]["test/override/mse"] * 1.02}}
+    assert record_differences("paper-run", run, off) and not record_differences(
+        "paper-run", run, {"metrics": {**run["metrics"], "test/override/mse": run["metrics"]["test/override/mse"] * 1.002}})
+
+
+@pytest.mark.slow
+def test_the_stored_records_are_what_the_code_computes_now(default_ds, default_es) -> None:
+    """On the default twin, every data record the code computes equals the stored one under the contract
+    (the docs check of any machine, not only the one that wrote them)."""
+    now = compute(set(DATA_BLOCKS), default_ds, default_es[0])
+    diffs = [d for n in DATA_BLOCKS for d in record_differences(n, read_record(n, ROOT), now[n])]
+    assert not diffs, "stale records (run make docs): " + "; ".join(diffs[:10])
 
 
 def _table(text: str) -> dict[tuple[str, str], str]:

@@ -3,7 +3,11 @@
 Usage::
 
     python -m copacc.cli.docs            # from the default twin data set (simulated or reused from the cache)
-    python -m copacc.cli.docs --check    # exit 1 if a block differs from what the code prints now
+    python -m copacc.cli.docs --check    # exit 1 if a record departs from what the code computes now
+                                         # (beyond the determinism contract) or a block from its record
+
+Each data block's record (its numbers, unrounded) is stored in ``docs/generated/<block>.json`` and the
+block is rendered from it; the tests compare pages with records (fast) and records with the code (slow).
 """
 
 from __future__ import annotations
@@ -23,6 +27,31 @@ def pages(root: Path = Path(".")) -> list[Path]:
     return [root / "README.md", *sorted((root / "docs").glob("*.md"))]
 
 
+def _records(records: dict[str, dict], check: bool) -> tuple[dict[str, dict], int]:
+    """Compare each computed data record with the stored one (and, unless ``check``, store the new one).
+
+    Returns the records to render the pages from (``check``: the stored ones) and how many drifted
+    beyond the determinism contract."""
+    from copacc.run.docs import GENERATORS, read_record, record_differences, write_record
+    out, drift = dict(records), 0
+    for n, rec in records.items():
+        if not GENERATORS[n].data:
+            continue
+        try:
+            stored = read_record(n)
+            diffs = record_differences(n, stored, rec)
+        except FileNotFoundError:
+            stored, diffs = None, [f"{n}: no stored record"]
+        drift += bool(diffs)
+        for d in diffs[:10]:
+            _log.info("%s %s", "differs:" if check else "updated:", d)
+        if not check:
+            write_record(n, rec)
+        elif stored is not None:
+            out[n] = stored
+    return out, drift
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command line (see module docstring); returns the number of blocks that changed."""
     ap = argparse.ArgumentParser(description="Regenerate the documentation's generated blocks.")
@@ -33,13 +62,14 @@ def main(argv: list[str] | None = None) -> int:
 
     from copacc.paths import CONF_DIR
     from copacc.run.data import get_eventset
-    from copacc.run.docs import blocks, fill, generate
+    from copacc.run.docs import blocks, compute, fill, render
     texts = {p: p.read_text() for p in pages() if p.is_file()}
-    names = {n for t in texts.values() for n in blocks(t)}
+    names = {n for t in texts.values() for n in blocks(t) if not n.startswith("bench-")}
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
         cfg = compose(config_name="config", overrides=["progress=false"])
     es, ds, _ = get_eventset(cfg, quiet=True)
-    new = generate(names, ds, es)
+    records, drift = _records(compute(names, ds, es), args.check)
+    new = {n: render(n, rec) for n, rec in records.items()}
     changed = 0
     for p, t in texts.items():
         old = blocks(t)
@@ -52,9 +82,10 @@ def main(argv: list[str] | None = None) -> int:
     if not args.check:      # the figure of docs/architecture.md, drawn from the source's imports
         from copacc.run.architecture import plot_layers
         plot_layers(Path("docs") / "architecture" / "imports.png")
-    if args.check and changed:
+    if args.check and (changed or drift):
         sys.exit(1)
-    _log.info("%d generated block(s) in %d page(s); %d changed", len(names), len(texts), changed)
+    _log.info("%d generated block(s) in %d page(s); %d changed, %d record(s) beyond the contract", len(names),
+              len(texts), changed, drift)
     return changed
 
 

@@ -195,8 +195,9 @@ class EventSet:
         return es
 
     # ------------------------------------------------------------------ summary
-    def summary(self) -> dict[str, pd.DataFrame]:
-        """Counts per mode; feature medians and interquartile ranges by mode (features as rows)."""
+    def summary(self, decimals: int | None = 4) -> dict[str, pd.DataFrame]:
+        """Counts per mode; feature medians and interquartile ranges by mode (features as rows), rounded
+        to ``decimals`` (``None``: unrounded)."""
         order = [m for m in ("forced_acc", "manual", "override", "accepted_acc") if m in set(self.mode)]
         order += sorted(set(self.mode) - set(order))
         counts = pd.Series(self.mode).value_counts().reindex(order).rename("events").to_frame()
@@ -207,4 +208,6 @@ class EventSet:
         units = [FEATURE_UNITS.get(f, "") for f in med.index]
         med.insert(0, "unit", units)
         iqr.insert(0, "unit", units)
-        return {"counts_by_mode": counts, "features_by_mode": med.round(4), "features_iqr_by_mode": iqr.round(4)}
+        if decimals is not None:
+            med, iqr = med.round(decimals), iqr.round(decimals)
+        return {"counts_by_mode": counts, "features_by_mode": med, "features_iqr_by_mode": iqr}

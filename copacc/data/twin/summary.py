@@ -25,22 +25,26 @@ __all__ = ["summarize_events", "render_summary", "markdown_table", "MODES"]
 MODES: tuple[str, ...] = ("forced_acc", "manual", "override", "accepted_acc")
 
 
-def _stats(df: pd.DataFrame, by: str, col: str, order: tuple[str, ...]) -> pd.DataFrame:
+def _round(df: pd.DataFrame, decimals: int | None) -> pd.DataFrame:
+    return df if decimals is None else df.round(decimals)
+
+
+def _stats(df: pd.DataFrame, by: str, col: str, order: tuple[str, ...], decimals: int | None = 3) -> pd.DataFrame:
     g = df.groupby(by)[col]
     out = pd.DataFrame({"n": g.size(), "mean": g.mean(), "sd": g.std(), "min": g.min(), "median": g.median(),
                         "max": g.max()})
-    return out.reindex([k for k in order if k in out.index]).round(3)
+    return _round(out.reindex([k for k in order if k in out.index]), decimals)
 
 
-def _peak_by_intent(events: pd.DataFrame) -> pd.DataFrame:
+def _peak_by_intent(events: pd.DataFrame, decimals: int | None = 3) -> pd.DataFrame:
     """Realised peak acceleration of the events the driver executed (manual, override), by intent."""
     own = events[events["mode"].isin(["manual", "override"])]
-    out = _stats(own, "intent", "peak_accel_mps2", INTENTS)
-    out["desired_peak_mean"] = own.groupby("intent")["amplitude_mps2"].mean().reindex(out.index).round(3)
+    out = _stats(own, "intent", "peak_accel_mps2", INTENTS, decimals)
+    out["desired_peak_mean"] = _round(own.groupby("intent")["amplitude_mps2"].mean().reindex(out.index), decimals)
     return out
 
 
-def summarize_events(events: pd.DataFrame) -> dict[str, pd.DataFrame]:
+def summarize_events(events: pd.DataFrame, decimals: int | None = 3) -> dict[str, pd.DataFrame]:
     """Tables describing a twin event table (``truth/events.parquet``).
 
     Returns
@@ -49,7 +53,8 @@ def summarize_events(events: pd.DataFrame) -> dict[str, pd.DataFrame]:
         ``events_by_trip`` (trip x mode counts with totals), ``duration_by_mode`` (s),
         ``peak_accel_by_intent`` (realised peak of the action window of the events the driver executed,
         manual and override, and the mean desired peak, m/s²),
-        ``context_by_mode`` (medians of speed and gap at t0 and of the urgency).
+        ``context_by_mode`` (medians of speed and gap at t0 and of the urgency). Floats are rounded to
+        ``decimals`` (2 for the context medians; ``None``: unrounded, for comparisons within a tolerance).
     """
     counts = pd.crosstab(events["trip"], events["mode"])
     counts = counts.reindex(columns=[m for m in MODES if m in counts.columns], fill_value=0)
@@ -60,11 +65,11 @@ def summarize_events(events: pd.DataFrame) -> dict[str, pd.DataFrame]:
     counts.loc["all"] = ["", *total.tolist()]
     ctx = events.assign(speed_t0_kmh=events["speed_t0_mps"] * 3.6)
     context = ctx.groupby("mode")[["speed_t0_kmh", "gap_t0_m", "urgency"]].median()
-    context = context.reindex([m for m in MODES if m in context.index]).round(2)
+    context = _round(context.reindex([m for m in MODES if m in context.index]), None if decimals is None else 2)
     return {
         "events_by_trip": counts,
-        "duration_by_mode": _stats(events, "mode", "duration_s", MODES),
-        "peak_accel_by_intent": _peak_by_intent(events),
+        "duration_by_mode": _stats(events, "mode", "duration_s", MODES, decimals),
+        "peak_accel_by_intent": _peak_by_intent(events, decimals),
         "context_by_mode": context,
     }
 
