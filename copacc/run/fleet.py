@@ -84,6 +84,9 @@ class FleetConfig:
             raise bad("metric", self.metric, f"test/<all|override|manual>/<{'|'.join(PROFILE_METRICS)}>")
         if self.max_drivers is not None and (not isinstance(self.max_drivers, int) or self.max_drivers < 2):
             raise bad("max_drivers", self.max_drivers, "null or an integer >= 2")
+        if self.max_drivers is not None and self.max_drivers < self.population_folds:
+            raise bad("max_drivers", self.max_drivers, f"at least fleet.population_folds={self.population_folds} "
+                      "(each population model leaves one fold of drivers out; the twin: twin.n_drivers=100)")
         if not isinstance(self.n_boot, int) or self.n_boot < 100:
             raise bad("n_boot", self.n_boot, "an integer >= 100")
         return self
@@ -174,6 +177,9 @@ def run_fleet(cfg: DictConfig) -> FleetOutcome:
 
     t0 = time.time()
     fc: FleetConfig = instantiate(cfg.fleet).validate() if not isinstance(cfg.fleet, FleetConfig) else cfg.fleet
+    if cfg.get("logs") is None and cfg.get("eventset") is None and int(cfg.twin.n_drivers) < fc.population_folds:
+        raise ValueError(f"config key 'twin.n_drivers': {int(cfg.twin.n_drivers)}, expected at least "
+                         f"fleet.population_folds={fc.population_folds} for the fleet job (the fleet: twin.n_drivers=100)")
     engine = instantiate(cfg.engine)
     modes = list(cfg.protocol.train_modes)
     model = instantiate(cfg.model)

@@ -41,6 +41,7 @@ def _runs(experiment: str = "fleet"):
     return tracking.runs_frame(experiment)
 
 
+@pytest.mark.slow   # a fleet job run twice
 def test_every_driver_gets_three_variants_and_a_child_run_and_a_rerun_reuses_them(cache, tmp_path, monkeypatch):
     from copacc.evaluate.metrics import PROFILE_METRICS
     from copacc.run.fleet import run_fleet
@@ -110,13 +111,16 @@ def test_a_failing_driver_is_recorded_and_the_others_finish(cache, tmp_path, mon
     assert out2.computed == ["d002"] and len(out2.reused) == 5 and out2.failed == {}
 
 
-def test_too_few_drivers_is_a_clear_error(cache, tmp_path, monkeypatch):
+def test_too_few_drivers_is_a_clear_error_before_any_simulation(cache, tmp_path, monkeypatch):
     from copacc.run.fleet import run_fleet
     monkeypatch.setenv("COPACC_MLRUNS", str(tmp_path / "mlruns"))
-    with pytest.raises(ValueError, match="fleet.population_folds=3.*twin.n_drivers"):
+    with pytest.raises(ValueError, match=r"fleet.max_drivers.*fleet.population_folds=3.*twin.n_drivers"):
         run_fleet(_cfg(cache, "model=ridge", "engine=serial", "fleet.max_drivers=2"))
+    with pytest.raises(ValueError, match=r"'twin.n_drivers': 2, expected at least fleet.population_folds=3"):
+        run_fleet(_cfg(cache, "model=ridge", "engine=serial", "twin.n_drivers=2"))
     with pytest.raises(ValueError, match="fleet.sizes"):
         run_fleet(_cfg(cache, "model=ridge", "engine=serial", "fleet.sizes=[10,5]"))
+    assert not list(cache.glob("twin-*"))            # nothing was simulated
 
 
 def _driver_results(task_dir: Path) -> int:
