@@ -1,4 +1,5 @@
-"""Shared fixtures: the default twin data set (simulated once per session) and small configs."""
+"""Shared fixtures: the small twin of the fast tests and the default twin of the slow ones, each simulated
+once per test session and shared by every xdist worker through the data cache's file lock; small configs."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from copacc.data.twin.config import LoggerConfig, TripConfig, TwinConfig
-from copacc.data.twin.dataset import TwinDataset, simulate_dataset
+from copacc.data.twin.dataset import TwinDataset, cached_dataset
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -19,47 +20,85 @@ def small_config(n: int = 3, formats: tuple[str, ...] = ("parquet", "mdf4"), **k
     return TwinConfig(trips=trips, logger=LoggerConfig(formats=list(formats)), **kw)
 
 
-@pytest.fixture(scope="session")
-def default_ds(tmp_path_factory: pytest.TempPathFactory) -> TwinDataset:
-    """The default data set (223 events, seed 0), simulated once for the whole session."""
-    out = tmp_path_factory.mktemp("twin-default")
-    return simulate_dataset(TwinConfig(), seed=0, out_dir=out, n_jobs=1, progress=False)
+#: the small twin of the fast tests: 14 forced-ACC, 36 manual and 30 shared-control events (seed 0), both log
+#: formats and the noise-free state. Big enough for every protocol and fit of the fast tier (K selection,
+#: the classifier's 5-fold CV in the training part); the calibrated figures (event counts, K = 3, the
+#: ARI, the regression to the mean) are the default twin's, checked by the slow tier.
+SMALL_TRIPS = {"trip1": ("forced_acc", 14), "trip2": ("manual", 36), "trip3": ("shared", 30)}
+
+
+def small_twin_config() -> TwinConfig:
+    """The configuration of :func:`small_ds` (the default twin with fewer events per trip)."""
+    return TwinConfig(trips={k: TripConfig(t, n) for k, (t, n) in SMALL_TRIPS.items()})
+
+
+def shared_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A cache folder every xdist worker of this test session shares (the parent of the workers' own
+    temporary folders), or ``$COPACC_TEST_CACHE``: the data sets of the session fixtures are made once,
+    by the first worker that asks, under the cache's file lock, and read by the others."""
+    env = os.environ.get("COPACC_TEST_CACHE")
+    if env:
+        root = Path(env)
+    else:
+        base = tmp_path_factory.getbasetemp()
+        root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "copacc-shared-cache"
+    root.mkdir(parents=True, exist_ok=True)
+    return root
+
+
+def cached_eventset(ds: TwinDataset, cache: Path):
+    """The EventSet of a twin data set's logs and its build report, built once per (data set, build code)
+    under a file lock and read by every other worker. ``COPACC_TEST_FRESH_BUILD=1`` builds every time
+    (the mutation runner changes the builder in memory, where the build key cannot see it)."""
+    import pickle
+
+    from copacc.data.build import BuildConfig, build_eventset
+    from copacc.data.eventset import EventSet
+    from copacc.locks import file_lock
+    from copacc.run.data import build_key
+    r = ds.root
+    args = (r / "logs", r / "annotations.csv")
+    if os.environ.get("COPACC_TEST_FRESH_BUILD"):
+        return build_eventset(*args, trips=r / "trips.csv", progress=False)
+    key = f"eventset-{ds.manifest['config_key']}-{build_key(BuildConfig())}"
+    target = cache / key
+    with file_lock(cache / f".{key}.lock"):
+        if not (target / "report.pkl").is_file():
+            es, report = build_eventset(*args, trips=r / "trips.csv", progress=False)
+            es.save(target)
+            (target / "report.pkl").write_bytes(pickle.dumps(report))
+    return EventSet.load(target), pickle.loads((target / "report.pkl").read_bytes())
 
 
 @pytest.fixture(scope="session")
-def default_es(default_ds: TwinDataset):
-    """The EventSet built from the default data set's logs (noisy, multi-rate) and its report."""
-    from copacc.data.build import build_eventset
-    r = default_ds.root
-    return build_eventset(r / "logs", r / "annotations.csv", trips=r / "trips.csv", progress=False)
+def test_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The session's shared cache folder (:func:`shared_cache`)."""
+    return shared_cache(tmp_path_factory)
 
 
 @pytest.fixture(scope="session")
-def default_truth_events(default_ds: TwinDataset):
-    """Events of the default data set computed from the noise-free 100 Hz state (same annotations)."""
-    import pandas as pd
+def small_ds(test_cache: Path) -> TwinDataset:
+    """The small twin (:data:`SMALL_TRIPS`, seed 0), simulated once per test session for all workers."""
+    return cached_dataset(small_twin_config(), 0, test_cache, progress=False)[0]
 
-    from copacc.data.build import BuildConfig, events_from_frame
-    from copacc.data.events import read_annotations
-    from copacc.data.ingest.raw import RawLog
-    from copacc.data.ingest.sync import synchronise
 
-    root = default_ds.root
-    ann = read_annotations(root / "annotations.csv")
-    trips = pd.read_csv(root / "trips.csv").set_index("trip")
-    rows = []
-    logged = ["speed", "accel_lat", "yaw_rate", "steering_angle", "throttle", "brake", "acc_accel_request",
-              "acc_state", "acc_set_speed", "target_valid", "target_distance", "target_rel_speed", "target_accel",
-              "turn_signal", "lane_id", "lane_offset", "speed_limit"]
-    for trip in trips.index:
-        st = pd.read_parquet(root / "truth" / f"{trip}_state.parquet")
-        t = st["t"].to_numpy()
-        sig = {c: (t, st[c].to_numpy(float)) for c in logged}
-        sig["accel_long"] = (t, st["accel_imu"].to_numpy(float))   # what the IMU measures, without noise/bias
-        sf = synchronise(RawLog(f"truth {trip}", sig), 50.0)
-        r, _ = events_from_frame(sf, ann[ann["trip"] == trip], trips.loc[trip, "trip_type"], "d000", BuildConfig())
-        rows += r
-    return rows
+@pytest.fixture(scope="session")
+def small_es(small_ds: TwinDataset, test_cache: Path):
+    """The EventSet built from the small twin's logs (noisy, multi-rate) and its build report."""
+    return cached_eventset(small_ds, test_cache)
+
+
+@pytest.fixture(scope="session")
+def default_ds(test_cache: Path) -> TwinDataset:
+    """The default data set (223 events, seed 0), simulated once per test session for all workers (slow
+    tests only: the fast tier uses :func:`small_ds`)."""
+    return cached_dataset(TwinConfig(), 0, test_cache, progress=False)[0]
+
+
+@pytest.fixture(scope="session")
+def default_es(default_ds: TwinDataset, test_cache: Path):
+    """The EventSet built from the default data set's logs and its build report (slow tests only)."""
+    return cached_eventset(default_ds, test_cache)
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -120,3 +159,25 @@ def store(fresh_store: Path, empty_db: Path) -> Path:
     fresh_store.mkdir()
     shutil.copy(empty_db, fresh_store / "mlflow.db")
     return fresh_store
+
+
+#: fixtures of the default twin: the slow tier's (simulating it costs every fast session ~30 s of a worker)
+_DEFAULT_TWIN = {"default_ds", "default_es"}
+
+
+#: doctests of the slow tier: their examples compile numba kernels (tslearn, sktime: 5-20 s a process)
+SLOW_DOCTESTS = {"copacc/zoo/ts_clustering.py"}
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Mark the :data:`SLOW_DOCTESTS` slow (before ``-m`` deselects); then a fast test that asks for the
+    default twin is a collection error: mark it slow or use the small twin."""
+    for it in items:
+        if isinstance(it, pytest.DoctestItem) and Path(it.path).relative_to(ROOT).as_posix() in SLOW_DOCTESTS:
+            it.add_marker(pytest.mark.slow)
+    bad = [it.nodeid for it in items if _DEFAULT_TWIN & set(getattr(it, "fixturenames", ()))
+           and it.get_closest_marker("slow") is None]
+    if bad:
+        raise pytest.UsageError("fast tests must not use the default twin (mark them slow, or use small_ds / "
+                                f"small_es): {bad[:5]}{' …' if len(bad) > 5 else ''}")

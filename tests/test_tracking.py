@@ -194,6 +194,7 @@ print(tracking.setup(sys.argv[1]))
 """
 
 
+@pytest.mark.slow   # concurrent subprocesses
 def test_setup_concurrent_processes(fresh_store: Path) -> None:
     """Two processes creating the same experiment in a new store get the same id."""
     import os

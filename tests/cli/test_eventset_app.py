@@ -32,6 +32,7 @@ def test_main_job_builds_the_eventset_of_the_twin(tmp_path: Path) -> None:
     assert "reused cached EventSet" in again.stdout + again.stderr
 
 
+@pytest.mark.slow   # the app in a subprocess
 def test_app_builds_from_user_logs_with_a_channel_map(tmp_path: Path) -> None:
     from tests.helpers import UNITS, write_annotations, write_car_log
 

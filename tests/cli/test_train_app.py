@@ -92,13 +92,31 @@ def test_mlflow_run_holds_everything(train_run, monkeypatch) -> None:
     np.testing.assert_allclose(mse, pred["mse"].to_numpy(), rtol=1e-9)
 
 
-@pytest.mark.parametrize("override, expected", [
+#: bad root values and the message each must give (in-process below; the app end to end, slow)
+BAD_ROOT = [
     ("seed=abc", "config key 'seed': expected an integer >= 0 (the root seed of numpy's generators), got 'abc' (str)"),
     ("seed=-1", "config key 'seed': expected an integer >= 0 (the root seed of numpy's generators), got -1 (int)"),
     ("n_jobs=0", "config key 'n_jobs': expected an integer >= 1 (worker processes), got 0 (int)"),
     ("progress=maybe", "config key 'progress': expected true or false, got 'maybe' (str)"),
     ("logs=/no/such/logs", "config key 'logs': folder /no/such/logs does not exist"),
-])
+]
+
+
+@pytest.mark.parametrize("override, expected", BAD_ROOT)
+def test_a_bad_root_value_is_a_config_error_naming_its_key(tmp_path, override, expected) -> None:
+    """The check the apps run first, in-process: the message names the key, what was expected and what came."""
+    from hydra import compose, initialize_config_dir
+
+    from copacc.run.checks import ConfigError, check_root_config
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=["experiment=paper", f"cache_dir={tmp_path}/cache", override])
+    with pytest.raises(ConfigError) as err:
+        check_root_config(cfg)
+    assert str(err.value) == expected and not (tmp_path / "cache").exists()
+
+
+@pytest.mark.parametrize("override, expected", BAD_ROOT)
+@pytest.mark.slow   # the app in a subprocess (its messages: in-process, fast)
 def test_a_bad_root_value_is_an_error_naming_its_key_and_leaves_nothing_behind(tmp_path, override, expected) -> None:
     env = {**os.environ, "COPACC_MLRUNS": str(tmp_path / "mlruns")}
     r = subprocess.run([sys.executable, "-m", "copacc.cli.train", f"cache_dir={tmp_path}/cache", override],

@@ -46,12 +46,30 @@ def test_multirun_over_seeds(tmp_path: Path) -> None:
     assert (tmp_path / "multi" / "1" / "events_by_trip.csv").is_file()
 
 
-@pytest.mark.parametrize("override, key", [
+#: impossible twin values and the key the error must name
+IMPOSSIBLE = [
     ("twin.acc.time_gap_s=-1", "twin.acc.time_gap_s"),
     ("twin.trips.trip2.n_events=0", "twin.trips.trip2.n_events"),
     ("twin.logger.rates_hz.radar=0", "twin.logger.rates_hz.radar"),
     ("twin.trips.trip1.type=autopilot", "twin.trips.trip1.type"),
-])
+]
+
+
+@pytest.mark.parametrize("override, key", IMPOSSIBLE)
+def test_an_impossible_twin_value_is_an_error_naming_its_key(override: str, key: str) -> None:
+    """What the app checks before simulating, in-process: the error names the full key."""
+    from hydra import compose, initialize_config_dir
+
+    from copacc.data.twin.config import TwinConfigError
+    from copacc.run.data import build_twin_config
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=[override])
+    with pytest.raises(TwinConfigError, match=key.replace(".", r"\.")):
+        build_twin_config(cfg)
+
+
+@pytest.mark.parametrize("override, key", IMPOSSIBLE)
+@pytest.mark.slow   # the app in a subprocess (its messages: in-process, fast)
 def test_impossible_config_stops_before_simulating(tmp_path: Path, override: str, key: str) -> None:
     r = _app(tmp_path, *SMALL, override)
     assert r.returncode == 2

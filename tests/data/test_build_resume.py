@@ -7,17 +7,18 @@ from __future__ import annotations
 import os
 
 import numpy as np
+import pytest
 
 from copacc.data.build import build_eventset
 from copacc.engine import Engine
 
 
-def test_a_keyed_build_resumes_with_the_missing_trips_only(default_ds, default_es, tmp_path) -> None:
-    r = default_ds.root
+def test_a_keyed_build_resumes_with_the_missing_trips_only(small_ds, small_es, tmp_path) -> None:
+    r = small_ds.root
     args = (r / "logs", r / "annotations.csv")
     tasks = tmp_path / "trips"
     es1, rep1 = build_eventset(*args, trips=r / "trips.csv", progress=False, task_dir=tasks)
-    assert es1.fingerprint == default_es[0].fingerprint and rep1.reused_trips == []
+    assert es1.fingerprint == small_es[0].fingerprint and rep1.reused_trips == []
     parts = sorted(tasks.glob("*.pkl"))
     assert len(parts) == 3                                   # one result per trip
     es2, rep2 = build_eventset(*args, trips=r / "trips.csv", progress=False, task_dir=tasks)
@@ -37,7 +38,11 @@ def test_a_keyed_build_resumes_with_the_missing_trips_only(default_ds, default_e
         os.utime(log, ns=(st.st_atime_ns, st.st_mtime_ns))
     assert sorted(rep4.reused_trips) == ["d000_trip1", "d000_trip2"]
 
+
+@pytest.mark.slow   # a local Dask cluster
+def test_the_build_on_the_dask_engine_is_the_plain_build(small_ds, small_es) -> None:
+    r = small_ds.root
     with Engine(backend="dask", n_workers=2, progress=False) as eng:
-        es5, _ = build_eventset(*args, trips=r / "trips.csv", progress=False, engine=eng)
-    assert es5.fingerprint == es1.fingerprint
-    assert np.array_equal(es5.contexts, es1.contexts)
+        es5, _ = build_eventset(r / "logs", r / "annotations.csv", trips=r / "trips.csv", progress=False, engine=eng)
+    assert es5.fingerprint == small_es[0].fingerprint
+    assert np.array_equal(es5.contexts, small_es[0].contexts)

@@ -96,6 +96,7 @@ print(json.dumps({"twin": twin, "build": build}))
 """
 
 
+@pytest.mark.slow   # subprocesses
 def test_every_copacc_module_the_twin_and_the_builder_load_is_in_their_digest(tmp_path: Path) -> None:
     """A simulation and a build in a fresh process: the copacc modules they import must all be covered
     by TWIN_SOURCES / BUILD_SOURCES, else a change to one of them would reuse stale caches."""
@@ -122,6 +123,7 @@ print(ds.fingerprint, reused)
 """
 
 
+@pytest.mark.slow   # subprocesses
 def test_four_processes_on_one_cold_cache_key_get_one_data_set(tmp_path: Path) -> None:
     """The cold-cache race of a parallel sweep: one process simulates, the others wait and reuse it."""
     procs = [subprocess.Popen([sys.executable, "-c", _RACE, str(tmp_path)], stdout=subprocess.PIPE,

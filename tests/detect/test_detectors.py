@@ -75,6 +75,23 @@ def test_matching_rule() -> None:
         [("a", 1, 1), ("b", 1, 1)]
 
 
+def test_detectors_on_the_small_twin(small_ds, tmp_path: Path) -> None:
+    """Both detectors find the small twin's overtakes one-to-one (the calibrated figures are the default
+    twin's, below; measured here: lane 1.000 / 1.000, kinematic 1.000 / 0.975), and their output is an
+    annotation file the EventSet build accepts."""
+    from copacc.run.detect import detect_folder
+
+    truth = small_ds.events.rename(columns={"t0_s": "t0", "t_end_s": "t_end"})[["trip", "event", "t0", "t_end"]]
+    for det, recall in ((LaneDetector(), 0.95), (KinematicDetector(), 0.9)):
+        found, _ = detect_folder(small_ds.root / "logs", det, progress=False)
+        s = match_events(found, truth)
+        assert s["precision"] >= 0.95 and s["recall"] >= recall, (type(det).__name__, s["precision"], s["recall"])
+        assert s["t0_mae_s"] < 0.6 and s["t_end_mae_s"] < 1.2
+    found.to_csv(tmp_path / "annotations.csv", index=False)
+    assert len(read_annotations(tmp_path / "annotations.csv")) == len(found)
+
+
+@pytest.mark.slow   # calibrated on the default twin
 def test_detectors_on_the_default_twin(default_ds, tmp_path: Path) -> None:
     from copacc.run.detect import detect_folder
 

@@ -40,6 +40,7 @@ def test_serial_engine_keeps_order_and_records_each_error() -> None:
     assert "ValueError: three is refused" in out[3].error
 
 
+@pytest.mark.slow   # a local Dask cluster
 def test_local_dask_cluster_gives_the_serial_results() -> None:
     items = list(range(8))
     with Engine(backend="serial", progress=False) as eng:
@@ -52,6 +53,7 @@ def test_local_dask_cluster_gives_the_serial_results() -> None:
     assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
 
 
+@pytest.mark.slow   # a local Dask cluster
 def test_a_dead_worker_fails_its_task_and_the_others_finish() -> None:
     with Engine(backend="dask", n_workers=2, progress=False) as eng:
         out = eng.map(_die_on, [0, 1, 2, 3])
@@ -101,6 +103,7 @@ def test_keyed_tasks_run_once_failures_are_retried_and_torn_results_recomputed(t
     assert sorted(_CALLS) == [0, 1, 3, 4] and r3.reused == []
 
 
+@pytest.mark.slow   # a local Dask cluster
 def test_dasks_info_lines_stay_out_of_an_apps_console() -> None:
     """An app that configured logging at INFO (as Hydra does) and then starts the engine: its own
     INFO lines reach the console, Dask's (scheduler, workers, connections) do not."""

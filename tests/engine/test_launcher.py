@@ -68,6 +68,7 @@ def _children() -> list:
     return [p for p in kids if "resource_tracker" not in " ".join(p.cmdline())]
 
 
+@pytest.mark.slow   # a local Dask cluster
 def test_every_job_comes_back_in_order_failed_ones_with_their_error(tmp_path, monkeypatch) -> None:
     import dask
     before = {p.pid for p in _children()}
@@ -121,6 +122,7 @@ def test_the_launcher_rejects_a_bad_worker_count() -> None:
         DaskLauncher(threads_per_worker=True)
 
 
+@pytest.mark.slow   # a local Dask cluster
 def test_a_hydra_app_sweeps_on_the_dask_launcher_from_the_command_line(tmp_path) -> None:
     """`--multirun ... hydra/launcher=dask` of any Hydra app: Hydra finds the plugin and copacc's config,
     reports the failed job with the worker's traceback, and the other job runs."""

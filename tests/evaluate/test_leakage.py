@@ -1,13 +1,23 @@
-"""Leakage guards: spies on every stage record the rows each was fitted with, and every fit of a split
-must exclude that split's test events — K selection, clustering, scaling, the classifier, the decoder,
-the CV re-clustering, SHAP (on the test events only) and the test labels (from training information).
+"""Leakage guards: spies on every stage record what each was fitted with, and every fit of a split must
+be independent of that split's test events — K selection, clustering, scaling, the classifier, the
+decoder, the CV re-clustering, SHAP (on the test events only) and the test labels (from training
+information).
+
+Two oracles. Row identity: the rows a stage saw are disjoint from the test events' rows (a copy of a row
+is the same row). Event identity (:func:`test_no_fit_of_a_split_depends_on_its_test_events`): the same
+protocol run again with the split's test events — found by their (trip, event) ids — replaced by other
+values must feed every fit of that split the very same bytes. The first cannot see a transform applied
+before the fit (standardising the contexts on all events changes every row); the second can.
 
 Each test here failed on a mutated protocol (K chosen on all events; the classifier CV reusing the
-training part's labels instead of re-clustering each fold; SHAP on the training events): see the
-closing note of the comparison issue for how this was checked.
+training part's labels instead of re-clustering each fold; SHAP on the training events; the contexts
+standardised on all events before each fit): see docs/testing.md.
 """
 
 from __future__ import annotations
+
+import hashlib
+from collections import defaultdict
 
 import numpy as np
 import pytest
@@ -24,6 +34,8 @@ from copacc.zoo.pipeline import HybridProfilePredictor
 
 #: (stage, current split or None, frozenset of row keys) per recorded fit
 LOG: list[tuple[str, object, frozenset]] = []
+#: (stage, (repeat, fold) of the current split or None, digest of the exact array) per recorded fit
+RAW: list[tuple[str, object, str]] = []
 _CURRENT: list[object] = [None]
 
 
@@ -33,7 +45,11 @@ def _rows(M: np.ndarray) -> frozenset:
 
 
 def _record(stage: str, M: np.ndarray) -> None:
-    LOG.append((stage, _CURRENT[0], _rows(np.asarray(M, float))))
+    sp = _CURRENT[0]
+    LOG.append((stage, sp, _rows(np.asarray(M, float))))
+    exact = np.ascontiguousarray(np.asarray(M, float))
+    RAW.append((stage, None if sp is None else (sp.repeat, sp.fold),
+                hashlib.sha256(exact.tobytes() + str(exact.shape).encode()).hexdigest()))
 
 
 class SpyWard(AgglomerativeClusterer):
@@ -75,6 +91,7 @@ def _hybrid() -> HybridProfilePredictor:
 def spies(monkeypatch):
     """Clear the log; mark which split each fit belongs to; spy on every StandardScaler and on SHAP."""
     LOG.clear()
+    RAW.clear()
     orig_fp, orig_scaler, orig_shap = proto._fit_predict, StandardScaler.fit, proto.shap_importance
 
     def fit_predict(model, data, sp, *a, **k):
@@ -97,6 +114,7 @@ def spies(monkeypatch):
     monkeypatch.setattr(proto, "shap_importance", shap)
     yield LOG
     LOG.clear()
+    RAW.clear()
 
 
 def _train_modes(es):
@@ -119,8 +137,8 @@ def _assert_no_fit_sees_its_test_events(log, data, res, stages) -> None:
     return split_of
 
 
-def test_paper_protocol_fits_every_stage_on_the_training_part_only(default_es, spies) -> None:
-    es, _ = default_es
+def test_paper_protocol_fits_every_stage_on_the_training_part_only(small_es, spies) -> None:
+    es, _ = small_es
     data = _train_modes(es)
     res = run_protocol(es, _hybrid(), ProtocolConfig(), seed=0)
     sp = proto.paper_split(data.mode, 0.2, 0)[0]
@@ -145,8 +163,8 @@ def test_paper_protocol_fits_every_stage_on_the_training_part_only(default_es, s
     assert res.metrics["test/all/n_events"] == len(sp.test)
 
 
-def test_cv_protocol_fits_every_split_without_its_test_fold(default_es, spies) -> None:
-    es, _ = default_es
+def test_cv_protocol_fits_every_split_without_its_test_fold(small_es, spies) -> None:
+    es, _ = small_es
     data = _train_modes(es)
     cfg = ProtocolConfig(name="cv", n_folds=3, n_repeats=2)
     res = run_protocol(es, _hybrid(), cfg, seed=1)
@@ -166,18 +184,18 @@ def test_cv_protocol_fits_every_split_without_its_test_fold(default_es, spies) -
     assert last and last[-1] == _rows(data.contexts)
 
 
-def test_end_to_end_models_are_fitted_without_their_test_fold(default_es, spies) -> None:
-    es, _ = default_es
+def test_end_to_end_models_are_fitted_without_their_test_fold(small_es, spies) -> None:
+    es, _ = small_es
     data = _train_modes(es)
     run_protocol(es, SpyRidgeProfile(), ProtocolConfig(name="cv", n_folds=4, n_repeats=1), seed=0)
     seen = _assert_no_fit_sees_its_test_events(spies, data, None, {"end_to_end", "scaler"})
     assert len(seen) == 4 and all("end_to_end" in v for v in seen.values())
 
 
-def test_cluster_scope_all_is_the_labelled_exception(default_es, spies) -> None:
+def test_cluster_scope_all_is_the_labelled_exception(small_es, spies) -> None:
     """With cluster_scope=all (the paper's likely practice) K and clusters come from all events: the
     spies see the test events, which is exactly why the option is labelled in every run."""
-    es, _ = default_es
+    es, _ = small_es
     data = _train_modes(es)
     run_protocol(es, _hybrid(), ProtocolConfig(cluster_scope="all"), seed=0)
     sp = proto.paper_split(data.mode, 0.2, 0)[0]
@@ -185,8 +203,53 @@ def test_cluster_scope_all_is_the_labelled_exception(default_es, spies) -> None:
     assert k_rows and not k_rows[0].isdisjoint(_rows(data.profiles[sp.test]))
 
 
-def test_grouped_cv_never_splits_a_trip(default_es) -> None:
-    es, _ = default_es
+def _perturbed(es, ids: set[tuple[str, object]]):
+    """A copy of ``es`` whose events ``ids`` ((trip, event) pairs) carry other contexts and profiles (still
+    finite and in range: scaled and shifted; the profile reversed in time)."""
+    out = es.subset(np.arange(es.n))
+    sel = np.array([(t, e) in ids for t, e in zip(out.trip, out.event)])
+    assert sel.sum() == len(ids)
+    out.contexts[sel] = out.contexts[sel] * 1.5 + 0.25
+    out.profiles[sel] = out.profiles[sel][:, ::-1] * 1.3
+    return out
+
+
+def _fit_inputs(es, model_factory, cfg: ProtocolConfig) -> tuple[dict[object, list[tuple[str, str]]], list]:
+    """Run the protocol; per split ((repeat, fold)): the (stage, digest) of every fit in order; the splits."""
+    LOG.clear()
+    RAW.clear()
+    run_protocol(es, model_factory(), cfg, seed=0)
+    per: dict[object, list[tuple[str, str]]] = defaultdict(list)
+    for stage, key, digest in RAW:
+        if key is not None and stage != "shap":       # SHAP explains the test events: checked above
+            per[key].append((stage, digest))
+    splits = list({(sp.repeat, sp.fold): sp for _, sp, _ in LOG if sp is not None}.values())
+    return per, splits
+
+
+@pytest.mark.parametrize("model, cfg", [
+    (_hybrid, ProtocolConfig()),
+    (_hybrid, ProtocolConfig(name="cv", n_folds=3, n_repeats=1)),
+    (SpyRidgeProfile, ProtocolConfig(name="cv", n_folds=3, n_repeats=1)),
+], ids=["hybrid-paper", "hybrid-cv", "ridge-cv"])
+def test_no_fit_of_a_split_depends_on_its_test_events(small_es, spies, model, cfg) -> None:
+    """Event identity: for each split, the protocol run again with that split's test events (by id) given
+    other values feeds every fit of the split the same bytes — whatever transform comes before the fit."""
+    es, _ = small_es
+    data = _train_modes(es)
+    base, splits = _fit_inputs(es, model, cfg)
+    assert splits and all(base[(sp.repeat, sp.fold)] for sp in splits)
+    for sp in splits:
+        ids = set(zip(data.trip[sp.test], data.event[sp.test]))
+        now, _ = _fit_inputs(_perturbed(es, ids), model, cfg)
+        key = (sp.repeat, sp.fold)
+        changed = [st for (st, a), (_, b) in zip(base[key], now[key]) if a != b]
+        assert len(now[key]) == len(base[key]) and not changed, \
+            f"split r{sp.repeat}f{sp.fold}: {sorted(set(changed))} fitted on data that depend on its test events"
+
+
+def test_grouped_cv_never_splits_a_trip(small_es) -> None:
+    es, _ = small_es
     data = _train_modes(es)
     fake_trips = np.array([f"g{i % 7}" for i in range(data.n)])
     splits = proto.cv_splits(data.mode, 3, 2, seed=0, groups=fake_trips)

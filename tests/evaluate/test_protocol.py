@@ -1,4 +1,5 @@
-"""The paper protocol on the default twin data: K, clusters vs intents, decoder gain, determinism, leakage."""
+"""The paper protocol: determinism, leakage and bad input on the small twin; K, clusters vs intents, the
+decoder's gain and the SHAP ranking (calibrated figures) on the default twin, in the slow tier."""
 
 from __future__ import annotations
 
@@ -18,8 +19,8 @@ def _paper(overrides: list[str] | None = None):
     return instantiate(cfg.model), instantiate(cfg.protocol)
 
 
-def _intents(default_ds, es) -> np.ndarray:
-    ev = default_ds.events.set_index(["trip", "event"])
+def _intents(ds, es) -> np.ndarray:
+    ev = ds.events.set_index(["trip", "event"])
     return ev.loc[pd.MultiIndex.from_arrays([es.trip, es.event]), "intent"].to_numpy()
 
 
@@ -30,6 +31,7 @@ def paper_run(default_ds, default_es):
     return run_protocol(es, model, pcfg, seed=0, truth_intent=_intents(default_ds, es))
 
 
+@pytest.mark.slow   # calibrated on the default twin
 def test_k_selection_finds_the_twin_s_intents_on_all_events(default_ds, default_es) -> None:
     es, _ = default_es
     model, pcfg = _paper(["protocol.cluster_scope=all", "model/decoder=none"])
@@ -43,6 +45,7 @@ def test_k_selection_finds_the_twin_s_intents_on_all_events(default_ds, default_
     assert res.metrics["hybrid/test/all/accuracy"] > 0.7         # measured 0.793
 
 
+@pytest.mark.slow   # calibrated on the default twin
 def test_decoder_lowers_the_test_error_below_centroid_only(paper_run) -> None:
     m = paper_run.metrics
     assert m["test/override/mse"] < m["hybrid/test/override/centroid_mse"]
@@ -50,19 +53,19 @@ def test_decoder_lowers_the_test_error_below_centroid_only(paper_run) -> None:
     assert m["test/override/n_events"] >= 5
 
 
-def test_same_seed_gives_identical_results(default_ds, default_es, paper_run) -> None:
-    es, _ = default_es
-    model, pcfg = _paper()
-    again = run_protocol(es, model, pcfg, seed=0, truth_intent=_intents(default_ds, es))
-    assert again.metrics == paper_run.metrics
-    np.testing.assert_array_equal(again.test_profiles["prediction"], paper_run.test_profiles["prediction"])
+def test_same_seed_gives_identical_results(small_ds, small_es) -> None:
+    es, _ = small_es
+    quick = ["model.decoder.max_epochs=8", "model.classifier.n_estimators=40"]     # the paper's stages, shorter
+    runs = [run_protocol(es, *_paper(quick), seed=0, truth_intent=_intents(small_ds, es)) for _ in range(2)]
+    assert runs[0].metrics == runs[1].metrics
+    np.testing.assert_array_equal(runs[0].test_profiles["prediction"], runs[1].test_profiles["prediction"])
 
 
-def test_training_sees_no_test_event(default_es, paper_run, monkeypatch) -> None:
+def test_training_sees_no_test_event(small_es, monkeypatch) -> None:
     """A test that would fail if augmentation (or any fit) touched test data."""
     import copacc.zoo.decoders as dec
 
-    es, _ = default_es
+    es, _ = small_es
     seen: list[np.ndarray] = []
     orig = dec.augment_residuals
 
@@ -71,7 +74,7 @@ def test_training_sees_no_test_event(default_es, paper_run, monkeypatch) -> None
         return orig(R, *a, **k)
 
     monkeypatch.setattr(dec, "augment_residuals", spy)
-    model, pcfg = _paper()
+    model, pcfg = _paper(["model.decoder.max_epochs=8", "model.classifier.n_estimators=40"])
     res = run_protocol(es, model, pcfg, seed=0)
     assert seen, "the decoder did not augment at all"
     test_resid = res.test_profiles["true"] - res.model.centroids_[res.predictions["cluster_true"].to_numpy()]
@@ -84,6 +87,7 @@ def test_training_sees_no_test_event(default_es, paper_run, monkeypatch) -> None
 KINEMATIC = {"ego_speed", "rel_speed", "distance", "speed_deficit", "time_headway", "inverse_ttc"}
 
 
+@pytest.mark.slow   # calibrated on the default twin
 def test_shap_ranks_speed_deficit_and_ego_speed_first(paper_run) -> None:
     """The twin's intent is a function of the speed deficit (and the headway), plus a latent part the
     context does not show; ego speed carries the deficit (deficit = desired - ego speed). On the test
@@ -96,8 +100,8 @@ def test_shap_ranks_speed_deficit_and_ego_speed_first(paper_run) -> None:
     assert len(share) == 11 and paper_run.shap_importance["n_events"].iloc[0] == len(paper_run.test.trip)
 
 
-def test_protocol_bad_input(default_es) -> None:
-    es, _ = default_es
+def test_protocol_bad_input(small_es) -> None:
+    es, _ = small_es
     model, pcfg = _paper(["model/decoder=none"])
     tiny = es.subset(np.flatnonzero(np.isin(es.mode, ["manual", "override"]))[:8])
     with pytest.raises(ValueError, match="too few"):
@@ -108,8 +112,8 @@ def test_protocol_bad_input(default_es) -> None:
         ProtocolConfig(cluster_scope="everything")
     # a class too small for stratified folds: a clear error before any fold is fitted
     model3, _ = _paper(["model/decoder=none", "model/k_selection=fixed", "model.k_selection.k=3"])
-    with pytest.raises(ValueError, match=r"cross-validation of the classifier: the smallest class .* needs at least 40"):
-        run_protocol(es, model3, ProtocolConfig(n_folds=40), seed=0)
+    with pytest.raises(ValueError, match=r"cross-validation of the classifier: the smallest class .* needs at least 20"):
+        run_protocol(es, model3, ProtocolConfig(n_folds=20), seed=0)
 
 
 @pytest.mark.slow  # 15 fits: the slow suite

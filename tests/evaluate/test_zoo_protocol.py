@@ -1,4 +1,5 @@
-"""The protocol with any ProfilePredictor: same metric keys for all; the regression-to-the-mean effect."""
+"""The protocol with any ProfilePredictor: same metric keys for all (small twin); the regression-to-the-mean
+effect and the window classifier's accuracy (the default twin, slow)."""
 
 from __future__ import annotations
 
@@ -22,16 +23,16 @@ def _build(overrides: list[str]):
 
 
 @pytest.fixture(scope="module")
-def mean_run(default_es):
+def mean_run(small_es):
     model, pcfg = _build(["model=mean"])
-    return run_protocol(default_es[0], model, pcfg, seed=0)
+    return run_protocol(small_es[0], model, pcfg, seed=0)
 
 
 @pytest.fixture(scope="module")
-def oracle_run(default_es):
+def oracle_run(small_es):
     model, pcfg = _build(["experiment=ablation/oracle_labels", "model/decoder=none", "model/k_selection=fixed",
-                          "model.k_selection.k=3"])
-    return run_protocol(default_es[0], model, pcfg, seed=0)
+                          "model.k_selection.k=3", "model.classifier.n_estimators=40"])
+    return run_protocol(small_es[0], model, pcfg, seed=0)
 
 
 def _peaks(A: np.ndarray, dur: np.ndarray) -> np.ndarray:
@@ -83,17 +84,17 @@ def test_oracle_labels_make_the_main_prediction_the_oracle_one(oracle_run) -> No
 
 
 @pytest.mark.parametrize("name", ["ridge", "knn", "gmr"])
-def test_end_to_end_models_run_the_protocol_deterministically(default_es, name: str) -> None:
+def test_end_to_end_models_run_the_protocol_deterministically(small_es, name: str) -> None:
     model, pcfg = _build([f"model={name}"])
-    a = run_protocol(default_es[0], model, pcfg, seed=1).metrics
-    b = run_protocol(default_es[0], model, pcfg, seed=1).metrics
+    a = run_protocol(small_es[0], model, pcfg, seed=1).metrics
+    b = run_protocol(small_es[0], model, pcfg, seed=1).metrics
     assert a == b and SHARED <= set(a)
     assert np.isfinite([a[k] for k in SHARED if "corr" not in k]).all()
 
 
-def test_cluster_scope_all_is_ignored_with_a_warning_for_end_to_end_models(default_es, caplog) -> None:
+def test_cluster_scope_all_is_ignored_with_a_warning_for_end_to_end_models(small_es, caplog) -> None:
     model, pcfg = _build(["model=mean", "protocol.cluster_scope=all"])
-    res = run_protocol(default_es[0], model, pcfg, seed=0)
+    res = run_protocol(small_es[0], model, pcfg, seed=0)
     assert "no effect" in caplog.text and "test/all/mse" in res.metrics
 
 

@@ -62,14 +62,18 @@ def test_every_predictor_is_exported_or_says_why(comp) -> None:
     X, A, X_new = _data()
     model = (_hybrid() if comp.name == "hybrid" else comp.build()).fit(X, A)
     if comp.id in NOT_EXPORTED:
-        with pytest.raises(NotExportable, match=NOT_EXPORTED[comp.id]):
+        with pytest.raises(NotExportable, match=NOT_EXPORTED[comp.id]) as err:
             to_onnx(model)
-        assert exportable(model) == (False, pytest.approx(str(exportable(model)[1])))
+        # the check the export task and the leaderboard use says the same: not exportable, and why
+        ok, why = exportable(model)
+        assert ok is False and NOT_EXPORTED[comp.id] in why and why == str(err.value)
         return
+    assert exportable(model) == (True, "")
     _check(model, X_new, tol=1e-9 if comp.name != "hybrid" else TOL)
 
 
-@pytest.mark.parametrize("comp", components("classifier"), ids=lambda c: c.id)
+@pytest.mark.parametrize("comp", [pytest.param(c, marks=pytest.mark.slow) if c.tags["cost"] == "slow" else c
+                                  for c in components("classifier")], ids=lambda c: c.id)   # MiniRocket: numba, slow
 def test_every_classifier_of_the_hybrid(comp) -> None:
     X, A, X_new = _data()
     clf = comp.build()

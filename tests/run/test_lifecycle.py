@@ -44,6 +44,7 @@ def _client() -> MlflowClient:
     return MlflowClient(tracking.tracking_uri())
 
 
+@pytest.mark.slow   # signals to a subprocess
 def test_sigterm_ends_the_run_killed_with_the_signal(store: Path) -> None:
     p, run_id = _hold_a_run(store)
     p.send_signal(signal.SIGTERM)
@@ -54,6 +55,7 @@ def test_sigterm_ends_the_run_killed_with_the_signal(store: Path) -> None:
     assert run.data.tags["killed_by"] == "SIGTERM" and "SIGTERM" in run.data.tags["error"]
 
 
+@pytest.mark.slow   # signals to a subprocess
 def test_sigint_ends_the_run_killed(store: Path) -> None:
     p, run_id = _hold_a_run(store)
     p.send_signal(signal.SIGINT)
@@ -62,6 +64,7 @@ def test_sigint_ends_the_run_killed(store: Path) -> None:
     assert (run.info.status, run.data.tags["killed_by"]) == ("KILLED", "SIGINT")
 
 
+@pytest.mark.slow   # signals to a subprocess
 def test_kill_9_leaves_a_running_run_that_the_runs_command_finds_and_ends(store: Path) -> None:
     p, run_id = _hold_a_run(store)
     alive = tracking.stale_runs(["life"])

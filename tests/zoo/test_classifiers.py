@@ -118,6 +118,7 @@ def test_logistic_wrapper_is_balanced_and_reports_iterations() -> None:
 EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {}
 
 
+@pytest.mark.slow   # every check; the fast tier runs the contract checks through the registry (test_estimator_checks)
 @pytest.mark.filterwarnings("ignore")
 @pytest.mark.parametrize("clf", [ScaledLogisticRegression(), ScaledKNeighborsClassifier()],
                          ids=["logistic_regression", "knn"])

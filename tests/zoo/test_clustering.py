@@ -40,10 +40,11 @@ CLUSTERERS: dict[str, tuple[Callable[..., ProfileClusterer], tuple]] = {
     "complete": (lambda **kw: AgglomerativeClusterer(linkage="complete", **kw), ()),
     "kmeans": (lambda **kw: KMeansClusterer(n_init=3, random_state=0, **kw), ()),
     "gmm": (lambda **kw: GaussianMixtureClusterer(n_init=1, random_state=0, **kw), ()),
-    "dtw_kmeans": (lambda **kw: TslearnKMeansClusterer(max_iter=5, random_state=0, **kw), ()),
-    "soft_dtw_kmeans": (lambda **kw: TslearnKMeansClusterer(metric="softdtw", max_iter=5, random_state=0, **kw), ()),
+    # the tslearn / sktime members compile numba kernels on first use (5-20 s per process): slow
+    "dtw_kmeans": (lambda **kw: TslearnKMeansClusterer(max_iter=5, random_state=0, **kw), (slow,)),
+    "soft_dtw_kmeans": (lambda **kw: TslearnKMeansClusterer(metric="softdtw", max_iter=5, random_state=0, **kw), (slow,)),
     "kshape": (lambda **kw: KShapeClusterer(max_iter=20, random_state=0, **kw), (slow,)),
-    "sktime_kmedoids": (lambda **kw: SktimeClusterer(random_state=0, **kw), ()),
+    "sktime_kmedoids": (lambda **kw: SktimeClusterer(random_state=0, **kw), (slow,)),
 }
 PARAMS = [pytest.param(name, id=name, marks=marks) for name, (_, marks) in CLUSTERERS.items()]
 STOCHASTIC = [p for p in PARAMS if p.id not in ("ward", "average", "complete")]
@@ -99,8 +100,8 @@ def test_bad_n_clusters_is_a_value_error_naming_it(name: str, k: object, data) -
         make(name, n_clusters=k).fit(A)
 
 
-@pytest.mark.parametrize("name", ["dtw_kmeans", "soft_dtw_kmeans", "sktime_kmedoids",
-                                  pytest.param("kshape", marks=slow)])
+@slow   # numba kernels of tslearn / sktime
+@pytest.mark.parametrize("name", ["dtw_kmeans", "soft_dtw_kmeans", "sktime_kmedoids", "kshape"])
 def test_time_shifted_family_stays_together_under_warping_but_euclidean_splits_it(name: str) -> None:
     A, fam = shifted()
     assert adjusted_rand_score(fam, KMeansClusterer(n_clusters=2, random_state=0).fit(A).labels_) < 0.3
@@ -113,6 +114,7 @@ def test_time_shifted_family_stays_together_under_warping_but_euclidean_splits_i
     assert adjusted_rand_score(fam_new, c.predict(A_new)) >= 0.9
 
 
+@slow   # numba kernels of tslearn
 @pytest.mark.parametrize("metric", ["dtw", "softdtw"])
 def test_a_narrow_sakoe_chiba_band_makes_dtw_split_the_shifted_family_like_euclidean(metric: str) -> None:
     A, fam = shifted()

@@ -284,6 +284,7 @@ def test_decoder_configs_instantiate_with_exactly_the_constructor_args(path) -> 
 EXPECTED_FAILED_CHECKS: dict[str, dict[str, str]] = {}
 
 
+@pytest.mark.slow   # every check; the fast tier runs the contract checks through the registry (test_estimator_checks)
 @pytest.mark.filterwarnings("ignore")
 @pytest.mark.parametrize("dec", _all_fast()[:-1], ids=_IDS[:-1])   # GprDecoder (cost: slow): test_estimator_checks
 def test_sklearn_estimator_checks(dec) -> None:

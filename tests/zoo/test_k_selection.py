@@ -84,6 +84,7 @@ def test_best_silhouette_finds_the_peak_and_stability_the_plateau() -> None:
     assert SilhouetteStability(k_max=7).select(A) == 2
 
 
+@pytest.mark.slow   # numba kernels of tslearn
 def test_silhouette_of_a_dtw_clusterer_is_the_euclidean_silhouette_of_its_labels() -> None:
     A, _ = families(n=10)
     dtw = TslearnKMeansClusterer(max_iter=3, random_state=0)

@@ -90,10 +90,9 @@ def test_experiment_swaps_reach_the_model() -> None:
 
 # --- smoke test: every component fits and predicts on a small EventSet -------------------------
 @pytest.fixture(scope="module")
-def small_es(default_es):
-    es, _ = default_es
-    keep = np.flatnonzero(np.isin(es.mode, ["manual", "override"]))[:90]
-    return es.subset(keep)
+def smoke_es(small_es):
+    """Every event of the small twin (80): the profiles of all four modes."""
+    return small_es[0]
 
 
 def _pipeline_with(c: Component):
@@ -103,21 +102,23 @@ def _pipeline_with(c: Component):
     from copacc.zoo.clustering import AgglomerativeClusterer
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
-    parts = {"clusterer": AgglomerativeClusterer(), "k_selection": FixedK(3),
+    # K = 2 under a clusterer: on the small twin average linkage isolates one outlier at K = 3 (sizes 19 / 1
+    # / 60), which the hybrid refuses (a one-member cluster)
+    parts = {"clusterer": AgglomerativeClusterer(), "k_selection": FixedK(2 if c.slot == "clusterer" else 3),
              "classifier": RandomForestClassifier(n_estimators=20, random_state=0), "decoder": CentroidDecoder()}
     parts[c.slot] = c.build()
     return HybridProfilePredictor(**parts)
 
 
 @pytest.mark.parametrize("c", [c for c in REGISTRY if c.tags["cost"] == "fast"], ids=lambda c: c.id)
-def test_component_fits_and_predicts_on_events(c: Component, small_es) -> None:
-    _smoke(c, small_es)
+def test_component_fits_and_predicts_on_events(c: Component, smoke_es) -> None:
+    _smoke(c, smoke_es)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("c", [c for c in REGISTRY if c.tags["cost"] == "slow"], ids=lambda c: c.id)
-def test_slow_component_fits_and_predicts_on_events(c: Component, small_es) -> None:
-    _smoke(c, small_es)
+def test_slow_component_fits_and_predicts_on_events(c: Component, smoke_es) -> None:
+    _smoke(c, smoke_es)
 
 
 def _smoke(c: Component, es) -> None:

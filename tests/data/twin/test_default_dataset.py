@@ -1,4 +1,7 @@
-"""Properties of the default twin data set (223 events, seed 0), checked on its files and truth."""
+"""Properties of the twin's data sets, checked on their files and truth: the invariants (no contact, the
+ACC's limits, lane changes, channel rates and enumerations, MDF4 = Parquet, the annotator) on the small
+twin of the fast tier and on the default twin (slow); the calibrated figures (event counts, intent
+levels, where overrides happen) on the default twin (223 events, seed 0), slow."""
 
 from __future__ import annotations
 
@@ -14,10 +17,17 @@ from copacc.data.twin.logger import GROUPS, read_twin_parquet
 CFG = TwinConfig()
 
 
+@pytest.fixture(params=["small", pytest.param("default", marks=pytest.mark.slow)])
+def twin(request) -> TwinDataset:
+    """The small twin (fast tier) and the default twin (slow): the invariants hold for both."""
+    return request.getfixturevalue(f"{request.param}_ds")
+
+
 def _truth(ds: TwinDataset, trip: str) -> pd.DataFrame:
     return pd.read_parquet(ds.root / "truth" / f"{trip}_state.parquet")
 
 
+@pytest.mark.slow   # calibrated on the default twin
 def test_event_counts_match_the_paper_structure(default_ds: TwinDataset) -> None:
     by_mode = default_ds.events["mode"].value_counts()
     assert by_mode["forced_acc"] == 55
@@ -28,9 +38,9 @@ def test_event_counts_match_the_paper_structure(default_ds: TwinDataset) -> None
     assert len(default_ds.annotations) == 223
 
 
-def test_no_collision_and_acc_time_headway_floor(default_ds: TwinDataset) -> None:
-    for trip in default_ds.trips["trip"]:
-        st = _truth(default_ds, trip)
+def test_no_collision_and_acc_time_headway_floor(twin: TwinDataset) -> None:
+    for trip in twin.trips["trip"]:
+        st = _truth(twin, trip)
         for col in ("lead_clearance", "lane1_clearance"):
             clear = st[col].dropna()
             assert len(clear) > 0
@@ -41,10 +51,10 @@ def test_no_collision_and_acc_time_headway_floor(default_ds: TwinDataset) -> Non
             assert thw.min() >= 1.0, f"{trip}: time headway {thw.min():.2f} s in ACC following"
 
 
-def test_acc_request_within_its_limits(default_ds: TwinDataset) -> None:
+def test_acc_request_within_its_limits(twin: TwinDataset) -> None:
     acc = CFG.acc
-    for trip in default_ds.trips.query("trip_type != 'manual'")["trip"]:
-        st = _truth(default_ds, trip)
+    for trip in twin.trips.query("trip_type != 'manual'")["trip"]:
+        st = _truth(twin, trip)
         req = st["acc_accel_request"].to_numpy(float)
         cap = np.interp(st["speed"].to_numpy(float), acc.accel_max_speeds_mps, acc.accel_max_mps2)
         assert np.all(req <= cap + 0.02)     # +0.02: speed changes within a step move the cap
@@ -54,13 +64,13 @@ def test_acc_request_within_its_limits(default_ds: TwinDataset) -> None:
         assert jerk[ep[1:] & ep[:-1]].max() <= acc.jerk_max_mps3 + 1e-3
 
 
-def test_lane_changes_take_the_configured_time(default_ds: TwinDataset) -> None:
-    ev = default_ds.events
+def test_lane_changes_take_the_configured_time(twin: TwinDataset) -> None:
+    ev = twin.events
     d = CFG.driver
     assert ev["lane_change_s"].between(d.lane_change_min_s, d.lane_change_max_s).all()
     W = CFG.traffic.lane_width_m
     for trip, g in ev.groupby("trip"):
-        st = _truth(default_ds, trip)
+        st = _truth(twin, trip)
         y = st["lateral_position"].to_numpy(float)
         for _, e in g.iterrows():
             k0 = int(round(e["t0_s"] / CFG.sim.dt_s))
@@ -69,6 +79,7 @@ def test_lane_changes_take_the_configured_time(default_ds: TwinDataset) -> None:
             assert st["lane_id"].iloc[k0] == 0 and st["lane_id"].iloc[k1] == 1
 
 
+@pytest.mark.slow   # calibrated on the default twin
 def test_each_intent_produces_its_acceleration_level(default_ds: TwinDataset) -> None:
     ev = default_ds.events
     own = ev[ev["mode"].isin(["manual", "override"])]          # the driver's own acceleration
@@ -86,6 +97,7 @@ def test_each_intent_produces_its_acceleration_level(default_ds: TwinDataset) ->
     assert acc["peak_accel_mps2"].median() < CFG.acc.reacc_accel_max_mps2 + 0.15
 
 
+@pytest.mark.slow   # calibrated on the default twin
 def test_overrides_happen_stuck_and_slow_as_in_the_paper(default_ds: TwinDataset) -> None:
     ev = default_ds.events
     ovr, acc = ev[ev["mode"] == "override"], ev[ev["mode"] == "accepted_acc"]
@@ -95,22 +107,22 @@ def test_overrides_happen_stuck_and_slow_as_in_the_paper(default_ds: TwinDataset
     assert ovr["gap_t0_m"].median() < acc["gap_t0_m"].median()
 
 
-def test_forced_acc_trip_has_no_pedal_input(default_ds: TwinDataset) -> None:
-    trip = default_ds.trips.query("trip_type == 'forced_acc'")["trip"].iloc[0]
-    logs = read_twin_parquet(default_ds.root / "logs" / f"{trip}.parquet")
+def test_forced_acc_trip_has_no_pedal_input(twin: TwinDataset) -> None:
+    trip = twin.trips.query("trip_type == 'forced_acc'")["trip"].iloc[0]
+    logs = read_twin_parquet(twin.root / "logs" / f"{trip}.parquet")
     assert len(logs["pedals"]) > 1000
     assert (logs["pedals"]["throttle"] == 0).all()
     assert (logs["pedals"]["brake"] == 0).all()
     # ... while the driver would have overridden in some of its encounters
-    assert default_ds.events.query("mode == 'forced_acc'")["would_override"].sum() > 10
+    assert twin.events.query("mode == 'forced_acc'")["would_override"].sum() > 10
     # and the shared trip does have throttle
-    shared = default_ds.trips.query("trip_type == 'shared'")["trip"].iloc[0]
-    assert (read_twin_parquet(default_ds.root / "logs" / f"{shared}.parquet")["pedals"]["throttle"] > 0).any()
+    shared = twin.trips.query("trip_type == 'shared'")["trip"].iloc[0]
+    assert (read_twin_parquet(twin.root / "logs" / f"{shared}.parquet")["pedals"]["throttle"] > 0).any()
 
 
-def test_discrete_channels_hold_only_their_enum_values(default_ds: TwinDataset) -> None:
-    for trip in default_ds.trips["trip"]:
-        logs = read_twin_parquet(default_ds.root / "logs" / f"{trip}.parquet")
+def test_discrete_channels_hold_only_their_enum_values(twin: TwinDataset) -> None:
+    for trip in twin.trips["trip"]:
+        logs = read_twin_parquet(twin.root / "logs" / f"{trip}.parquet")
         for g, chans in GROUPS.items():
             for ch in chans:
                 if CHANNELS[ch].kind == "discrete":
@@ -118,26 +130,26 @@ def test_discrete_channels_hold_only_their_enum_values(default_ds: TwinDataset) 
                     assert vals <= set(CHANNELS[ch].values), f"{trip}/{ch}: {vals}"
 
 
-def test_every_channel_has_its_configured_rate(default_ds: TwinDataset) -> None:
+def test_every_channel_has_its_configured_rate(twin: TwinDataset) -> None:
     rates = CFG.logger.rates_hz
-    for trip, dur in zip(default_ds.trips["trip"], default_ds.trips["duration_s"]):
-        logs = read_twin_parquet(default_ds.root / "logs" / f"{trip}.parquet")
+    for trip, dur in zip(twin.trips["trip"], twin.trips["duration_s"]):
+        logs = read_twin_parquet(twin.root / "logs" / f"{trip}.parquet")
         for g, df in logs.items():
             t = df["t"].to_numpy()
             assert np.all(np.diff(t) > 0), f"{trip}/{g}: timestamps not increasing"
             assert np.median(np.diff(t)) == pytest.approx(1 / rates[g], rel=0.02), f"{trip}/{g}"
             expected = dur * rates[g] * (1 - CFG.logger.drop_prob)
             if g == "map":               # messages only where the map covers the road
-                expected *= np.isfinite(_truth(default_ds, trip)["map_curvature"]).mean()
+                expected *= np.isfinite(_truth(twin, trip)["map_curvature"]).mean()
             assert len(t) == pytest.approx(expected, rel=0.01, abs=3), f"{trip}/{g}"
 
 
-def test_mdf4_holds_the_same_samples_as_parquet(default_ds: TwinDataset) -> None:
+def test_mdf4_holds_the_same_samples_as_parquet(twin: TwinDataset) -> None:
     from asammdf import MDF
 
-    trip = default_ds.trips["trip"].iloc[2]
-    logs = read_twin_parquet(default_ds.root / "logs" / f"{trip}.parquet")
-    with MDF(default_ds.root / "logs" / f"{trip}.mf4") as mdf:
+    trip = twin.trips["trip"].iloc[2]
+    logs = read_twin_parquet(twin.root / "logs" / f"{trip}.parquet")
+    with MDF(twin.root / "logs" / f"{trip}.mf4") as mdf:
         for g, chans in GROUPS.items():
             for ch in chans:
                 sig = mdf.get(ch)
@@ -146,8 +158,8 @@ def test_mdf4_holds_the_same_samples_as_parquet(default_ds: TwinDataset) -> None
                 assert sig.unit == CHANNELS[ch].unit
 
 
-def test_annotations_are_close_to_the_truth(default_ds: TwinDataset) -> None:
-    ev, ann = default_ds.events, default_ds.annotations
+def test_annotations_are_close_to_the_truth(twin: TwinDataset) -> None:
+    ev, ann = twin.events, twin.annotations
     assert list(ann.columns) == ["trip", "event", "t0", "t_end"]
     err = np.abs(ann["t0"].to_numpy() - ev["t0_s"].to_numpy())
     assert 0 < err.mean() < 0.2 and err.max() < 0.6          # human annotator, sd 0.1 s
@@ -155,9 +167,10 @@ def test_annotations_are_close_to_the_truth(default_ds: TwinDataset) -> None:
     assert (ann["t0"] >= 5.0).all()                           # room for the 5 s context window
 
 
-def test_manual_driving_never_brakes_hard(default_ds: TwinDataset) -> None:
+def test_manual_driving_never_brakes_hard(twin: TwinDataset) -> None:
     # the old twin's IDM engaged late: 6 of 88 manual encounters braked at -2 to -3.3 m/s^2
-    trip = default_ds.trips.query("trip_type == 'manual'")["trip"].iloc[0]
-    st = _truth(default_ds, trip)
+    trip = twin.trips.query("trip_type == 'manual'")["trip"].iloc[0]
+    st = _truth(twin, trip)
     worst = st[st["event"] > 0].groupby("event")["accel_long"].min()
-    assert len(worst) == 88 and worst.min() > -2.5                 # measured -1.94 m/s^2
+    n_manual = int((twin.events["trip"] == trip).sum())
+    assert len(worst) == n_manual and worst.min() > -2.5           # measured -1.94 m/s^2 (default twin)

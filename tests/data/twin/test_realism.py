@@ -61,12 +61,14 @@ def measured(default_ds: TwinDataset) -> dict[str, float]:
     return measure_dataset(default_ds.root)
 
 
+@pytest.mark.slow   # the bands hold for the default twin
 @pytest.mark.parametrize("key", sorted(BANDS))
 def test_default_twin_is_inside_the_realism_bands(measured: dict[str, float], key: str) -> None:
     lo, hi = BANDS[key]
     assert lo <= measured[key] <= hi, f"{key} = {measured[key]:.3f}, band [{lo}, {hi}]"
 
 
+@pytest.mark.slow   # the default twin's figures
 def test_default_twin_covers_the_reference_speeds_and_human_timing(measured: dict[str, float]) -> None:
     assert measured["acc_following_s"] > 1800 and measured["human_following_s"] > 1800   # long following
     assert measured["speed_p1_mps"] < 17.0 and measured["speed_p99_mps"] > 34.0          # 15-36 m/s
