@@ -56,7 +56,7 @@ __all__ = ["TwinDataset", "TwinSimulationError", "simulate_dataset", "cached_dat
            "load_dataset", "trip_encounters", "chosen_episodes"]
 
 _log = logging.getLogger(__name__)
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2    # 2: the grouped Parquet logs store integer counts (copacc.data.twin.logger)
 
 
 class TwinSimulationError(RuntimeError):
@@ -221,7 +221,9 @@ def write_state(path: Path, t_s: np.ndarray, state: dict[str, np.ndarray]) -> No
     import pyarrow as pa
     import pyarrow.parquet as pq
     table = pa.table({"t": t_s, **{ch: state[ch] for ch in TRIP_STATE_CHANNELS}})
-    pq.write_table(table, path, compression="zstd", compression_level=1)
+    # floats of smooth signals: byte-stream split + zstd, no dictionary (half the size, a third of the time)
+    pq.write_table(table, path, compression="zstd", compression_level=1, use_dictionary=False,
+                   use_byte_stream_split=True)
 
 
 def _trip_start(start_time: str, d_idx: int, t_idx: int) -> str:

@@ -12,9 +12,10 @@ road grade and a per-trip bias. The throttle is exactly 0 whenever the pedal is 
 
 Files
 -----
-* Parquet, one file per trip, in a *grouped* layout: columns ``t`` (s, float64), ``group`` and one
-  column per channel (float32 for continuous, int16 for discrete), null outside the channel's
-  group. Schema metadata (``copacc``) holds the units, kinds and rates.
+* Parquet, one file per trip, in a *grouped* layout (:data:`PARQUET_FORMAT` 2): one row group per
+  message group, columns ``t_us`` (int64 µs), ``group`` and one column per channel (int32 counts of the
+  channel's resolution for continuous, int16 for discrete), null outside the channel's group.
+  Schema metadata (``copacc``) holds the units, kinds, resolutions and rates.
 * MDF4 (asammdf), one channel group per message group, each with its own time master.
 
 Examples
@@ -41,7 +42,11 @@ import pyarrow.parquet as pq
 from copacc.data.channels import CHANNELS
 from copacc.data.twin.config import LoggerConfig
 
-__all__ = ["GROUPS", "RESOLUTION", "sample_times", "log_trip", "write_parquet", "write_mdf4", "read_twin_parquet"]
+__all__ = ["GROUPS", "RESOLUTION", "PARQUET_FORMAT", "sample_times", "log_trip", "write_parquet", "write_mdf4",
+           "read_twin_parquet"]
+
+#: version of the grouped Parquet layout (2: integer counts and microseconds, one row group per message group)
+PARQUET_FORMAT = 2
 
 #: Message groups and the canonical channels they carry.
 GROUPS: dict[str, tuple[str, ...]] = {
@@ -128,46 +133,86 @@ def log_trip(t_s: np.ndarray, state: dict[str, np.ndarray], cfg: LoggerConfig,
     return out
 
 
-def _metadata(trip_id: str, cfg: LoggerConfig, start_time: str) -> dict[str, str]:
+def _metadata(trip_id: str, cfg: LoggerConfig, start_time: str, groups: dict[str, tuple[str, ...]]) -> dict[str, str]:
     meta = {
-        "trip": trip_id, "start_time": start_time, "layout": "grouped",
-        "rates_hz": cfg.rates_hz, "groups": {g: list(c) for g, c in GROUPS.items()},
-        "channels": {c: {"unit": CHANNELS[c].unit, "kind": CHANNELS[c].kind} for g in GROUPS for c in GROUPS[g]},
+        "trip": trip_id, "start_time": start_time, "layout": "grouped", "format": PARQUET_FORMAT,
+        "rates_hz": cfg.rates_hz, "groups": {g: list(c) for g, c in groups.items()},
+        "channels": {c: {"unit": CHANNELS[c].unit, "kind": CHANNELS[c].kind,
+                         **({"resolution": RESOLUTION[c]} if c in RESOLUTION else {})}
+                     for chans in groups.values() for c in chans},
+        "time_unit": "us", "row_groups": list(groups),      # the message group of each row group, in order
     }
     return {"copacc": json.dumps(meta, sort_keys=True)}
 
 
+def _int_counts(values: np.ndarray, ch: str) -> pa.Array:
+    """A channel's logged values as the integers a CAN signal carries: counts of its resolution (int32,
+    NaN as null) for continuous channels, the state (int16) for discrete ones."""
+    if CHANNELS[ch].kind == "discrete":
+        return pa.array(np.asarray(values).astype(np.int16), pa.int16())
+    v = np.asarray(values, np.float64)
+    ok = np.isfinite(v)
+    raw = np.round(np.where(ok, v, 0.0) / RESOLUTION[ch]).astype(np.int32)
+    return pa.array(raw, pa.int32(), mask=None if ok.all() else ~ok)
+
+
 def write_parquet(path: Path, trip_id: str, groups: dict[str, pd.DataFrame], cfg: LoggerConfig,
                   start_time: str) -> None:
-    """Write one trip in the grouped Parquet layout (deterministic bytes for identical input)."""
-    sizes = [len(df) for df in groups.values()]
-    n_total = int(sum(sizes))
-    offsets = np.cumsum([0] + sizes)
-    cols: dict[str, pa.ChunkedArray | pa.Array] = {
-        "t": pa.array(np.concatenate([df["t"].to_numpy() for df in groups.values()])),
-        "group": pa.DictionaryArray.from_arrays(
-            pa.array(np.repeat(np.arange(len(groups), dtype=np.int8), sizes)), pa.array(list(groups))),
-    }
-    for gi, (g, df) in enumerate(groups.items()):
-        for ch in GROUPS[g]:
-            typ = pa.int16() if CHANNELS[ch].kind == "discrete" else pa.float32()
-            chunks = [pa.nulls(int(offsets[gi]), typ), pa.array(df[ch].to_numpy(), typ),
-                      pa.nulls(int(n_total - offsets[gi + 1]), typ)]
-            cols[ch] = pa.chunked_array([c for c in chunks if len(c)], typ)
-    table = pa.table(cols).combine_chunks().replace_schema_metadata(_metadata(trip_id, cfg, start_time))
-    pq.write_table(table, path, compression="zstd", compression_level=1, row_group_size=1 << 20,
-                   write_page_checksum=True)       # readers verify them: a damaged file is an error, not data
+    """Write one trip in the grouped Parquet layout (deterministic bytes for identical input).
+
+    One row group per message group: ``t_us`` (int64, µs since the log start), ``group`` and one column
+    per channel, null outside its group's rows. Continuous channels are stored as a logger stores a CAN
+    signal — integer counts of their resolution (:data:`RESOLUTION`; the value is quantised on write)
+    — and the time as integer microseconds, both delta-encoded: a third of the float layout's size and
+    its write time. The schema metadata ``copacc`` names the groups, units, kinds, resolutions and rates;
+    page checksums let a reader refuse a damaged file.
+    """
+    chans = {g: tuple(c for c in GROUPS[g] if c in df.columns) for g, df in groups.items()}
+    names = [c for g in groups for c in chans[g]]
+    schema = pa.schema([("t_us", pa.int64()), ("group", pa.dictionary(pa.int8(), pa.string())),
+                        *[(c, pa.int16() if CHANNELS[c].kind == "discrete" else pa.int32()) for c in names]],
+                       metadata=_metadata(trip_id, cfg, start_time, chans))
+    labels = pa.array(list(groups))
+    enc = {c: "DELTA_BINARY_PACKED" for c in ("t_us", *names)}
+    with pq.ParquetWriter(path, schema, compression="zstd", compression_level=1, use_dictionary=["group"],
+                          column_encoding=enc, write_page_checksum=True) as w:
+        for gi, (g, df) in enumerate(groups.items()):
+            n = len(df)
+            cols = {"t_us": pa.array(np.round(df["t"].to_numpy(np.float64) * 1e6).astype(np.int64)),
+                    "group": pa.DictionaryArray.from_arrays(pa.array(np.full(n, gi, np.int8)), labels)}
+            own = set(chans[g])
+            for c in names:
+                cols[c] = _int_counts(df[c].to_numpy(), c) if c in own else pa.nulls(n, schema.field(c).type)
+            w.write_table(pa.Table.from_pydict(cols, schema=schema), row_group_size=max(n, 1))
 
 
-def read_twin_parquet(path: Path) -> dict[str, pd.DataFrame]:
-    """Read a grouped twin Parquet file back into one DataFrame per message group."""
-    table = pq.read_table(path, page_checksum_verification=True)
-    meta = json.loads(table.schema.metadata[b"copacc"])
-    df = table.to_pandas()
+def read_twin_parquet(path: Path, channels: set[str] | None = None) -> dict[str, pd.DataFrame]:
+    """Read a grouped twin Parquet file back into one DataFrame per message group (``t`` in s and the
+    channels in their units, float32 for continuous ones: the values :func:`log_trip` logged).
+
+    ``channels``: read only these (and the time); the groups that carry none of them are skipped.
+    """
+    f = pq.ParquetFile(path, page_checksum_verification=True)
+    meta = json.loads(f.schema_arrow.metadata[b"copacc"])
+    if meta.get("format") != PARQUET_FORMAT:
+        raise ValueError(f"{path}: twin Parquet format {meta.get('format', 1)}, this copacc reads format "
+                         f"{PARQUET_FORMAT} (simulate the data set again)")
     out = {}
-    for g, chans in meta["groups"].items():
-        part = df[df["group"] == g]
-        out[g] = part[["t", *chans]].reset_index(drop=True)
+    for gi, g in enumerate(meta["row_groups"]):
+        chans = meta["groups"][g]
+        want = [c for c in chans if channels is None or c in channels]
+        if channels is not None and not want:
+            continue
+        tab = f.read_row_group(gi, columns=["t_us", *want])
+        part = {"t": tab.column("t_us").to_numpy() / 1e6}
+        for c in want:
+            col = tab.column(c)
+            if meta["channels"][c]["kind"] == "discrete":
+                part[c] = col.to_numpy()
+            else:
+                raw = col.to_numpy(zero_copy_only=False).astype(np.float64)   # nulls -> NaN
+                part[c] = (raw * meta["channels"][c]["resolution"]).astype(np.float32)
+        out[g] = pd.DataFrame(part)
     return out
 
 

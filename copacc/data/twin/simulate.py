@@ -67,6 +67,9 @@ _LOOP_CHANNELS: tuple[str, ...] = (
     "desired_accel", "phase",
 )
 _NEVER = 1e9  # sentinel time of an event that has not happened (avoids NaN checks in the loop)
+#: step the batch with the compiled loop (:mod:`copacc.data.twin.kernel`) when no ACC reference is asked
+#: for; ``False`` runs the NumPy loop below, the reference implementation (the kernel's tests switch it)
+USE_KERNEL = True
 _COAST_BRAKE_MPS2 = 0.3   # a human brakes when wanting this much less than coasting gives
 _RELAX_S = 2.0            # after the pass, the wish to accelerate fades with this time constant
 _LC_PER_THW = 4.0         # lane change out at most this many times the time headway at t0 (modelling choice)
@@ -131,21 +134,21 @@ class BatchResult:
 
 
 def _episode_noise(seeds: np.ndarray, T: int) -> tuple[np.ndarray, ...]:
-    """Per-episode random streams: lead-speed and pedal white noise (T, n) and wander sinusoids (n, 6).
+    """Per-episode random streams: lead-speed and pedal white noise (n, T) float32 and wander sinusoids (n, 6).
 
     Each episode draws from its own generator, so an episode's noise does not depend on which other
     episodes share its batch.
     """
     n = len(seeds)
-    lead = np.empty((T, n), np.float32)
-    pedal = np.empty((T, n), np.float32)
+    lead = np.empty((n, T), np.float32)
+    pedal = np.empty((n, T), np.float32)
     om = np.empty((n, 6))
     ph = np.empty((n, 6))
     gain = np.empty((n, 6))
     for i, sd in enumerate(seeds):
         g = np.random.default_rng(int(sd))
-        lead[:, i] = g.standard_normal(T, np.float32)
-        pedal[:, i] = g.standard_normal(T, np.float32)
+        lead[i] = g.standard_normal(T, np.float32)
+        pedal[i] = g.standard_normal(T, np.float32)
         om[i, :3] = g.uniform(0.2, 0.6, 3)
         om[i, 3:] = g.uniform(1.5, 3.5, 3)
         ph[i] = g.uniform(0.0, 2 * np.pi, 6)
@@ -227,6 +230,19 @@ def simulate_batch(enc: Encounters, cfg: TwinConfig, d: DriverConfig | DriverPar
     lead_noise, pedal_noise, wo, wp, wg = _episode_noise(np.asarray(seeds), T)
     w_amp = np.broadcast_to(np.asarray(d.lane_keep_noise_m * steer_style, float), (n,)).copy()
     w_a = w_amp[:, None] / np.sqrt(3.0) * np.array([1, 1, 1, 0.25, 0.25, 0.25])[None] * wg   # (n, 6) m
+    if policy is None and reference_time_gap_s is None and reference_keep_cruise is None and USE_KERNEL:
+        from copacc.data.twin.kernel import simulate_episodes
+        rec_k, o, n_k, T_k = simulate_episodes(enc, cfg, d, T, pedal_sd, w_a, wo, wp, lead_noise, pedal_noise)
+        return BatchResult(dt_s=dt, rec=rec_k, enc=enc, cfg=cfg, wander=(w_amp, wo, wp, wg), n_steps=n_k,
+                           complete=o["k_end"] < T, t0_s=o["t0"], t_end_s=o["t_end"], t_signal_s=o["sig_out"],
+                           t_signal_return_s=o["sig_ret"], lane_change_s=enc.lane_change_s,
+                           intent=o["intent"].astype(int), urgency=o["u_t0"], context_urgency=o["u_ctx_t0"],
+                           amplitude_mps2=o["amp"], peak_time_s=o["tpk"], overridden=(o["overridden"] > 0) & shared,
+                           would_override=o["would"] > 0, override_start_s=o["ovr_start"],
+                           override_end_s=o["ovr_end"], blocked_s=o["blocked"] * dt, speed_t0_mps=o["v_t0"],
+                           gap_t0_m=o["gap_t0"], reference_status=np.zeros(n, np.int8),
+                           reference_reasons=np.full(n, "", dtype=object))
+    lead_noise, pedal_noise = lead_noise.T, pedal_noise.T          # (T, n): one row per step
 
     rec = {ch: np.empty((T, n), np.float32) for ch in _LOOP_CHANNELS}
 

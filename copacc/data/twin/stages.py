@@ -109,7 +109,7 @@ def record(rec: dict[str, np.ndarray], k: int, *, v: np.ndarray, a: np.ndarray, 
     rec["lateral_position"][k] = y
     rec["lead_gap"][k] = gapL
     rec["lane1_gap"][k] = np.where(enc.lane1_present, rel1, np.nan)
-    rec["desired_accel"][k] = np.where(passing, a_des, np.nan)
+    rec["desired_accel"][k] = np.where(passing, a_des + 0.0, np.nan)     # + 0.0: no signed zero (np.maximum's sign of 0 varies)
     rec["phase"][k] = phase
 
 
