@@ -47,7 +47,7 @@ from copacc.data.ingest.sync import SyncFrame, synchronise
 from copacc.data.profiles import resample_profile
 
 __all__ = ["BuildConfig", "BuildReport", "MissingChannelError", "NoLogError", "build_eventset", "events_from_frame",
-           "read_log", "WINDOW_CHANNELS"]
+           "read_log", "build_channels", "WINDOW_CHANNELS"]
 
 _log = logging.getLogger(__name__)
 
@@ -108,13 +108,20 @@ class BuildReport:
             _log.warning("fixed: %s", f)
 
 
-def read_log(path: Path, channel_map: ChannelMap | None, cfg: BuildConfig) -> RawLog:
-    """Read one log with the reader its format needs."""
+def build_channels(cfg: BuildConfig) -> set[str]:
+    """The canonical channels an EventSet build reads (the features', the context windows')."""
+    return {*REQUIRED_CHANNELS, "target_accel", *cfg.window_channels}
+
+
+def read_log(path: Path, channel_map: ChannelMap | None, cfg: BuildConfig,
+             channels: set[str] | None = None) -> RawLog:
+    """Read one log with the reader its format needs (``channels``: of a twin log with its implicit
+    channel map, read only these)."""
     from copacc.data.ingest.readers_table import is_twin_parquet, read_table, read_twin_log
 
     suf = path.suffix.lower()
     if suf == ".parquet" and is_twin_parquet(path):
-        return read_twin_log(path, channel_map)
+        return read_twin_log(path, channel_map, channels if channel_map is None else None)
     if channel_map is None:
         raise ChannelMapError(f"{path}: a channel map is needed to read this log (only twin logs have an implicit one)")
     if suf in (".csv", ".parquet"):
@@ -143,6 +150,27 @@ def _find_log(log_dir: Path, trip: str) -> Path:
     raise NoLogError(f"{log_dir}: no log for trip {trip!r} (looked for {trip}{{{','.join(_LOG_SUFFIXES)}}})")
 
 
+def _grid_step(sf: SyncFrame) -> float:
+    """The median step of the frame's whole grid (as on the full grid, also for a windowed frame)."""
+    lo, hi = sf.span
+    k0, k1 = int(round(lo * sf.rate_hz)), int(round(hi * sf.rate_hz))
+    return float(np.median(np.diff(np.arange(k0, k1 + 1) / sf.rate_hz))) if k1 > k0 else 0.0
+
+
+#: how far around an event's windows the build synchronises (s): the jerk filter's margin and some
+_WINDOW_PAD_S = 1.0
+
+
+def _nearest(t: np.ndarray, x: float) -> int:
+    """``argmin(|t - x|)`` on a sorted grid (the first of two equally near points), in O(log n)."""
+    j = int(np.searchsorted(t, x))
+    if j <= 0:
+        return 0
+    if j >= len(t):
+        return len(t) - 1
+    return j - 1 if abs(t[j - 1] - x) <= abs(t[j] - x) else j
+
+
 def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: str, cfg: BuildConfig
                       ) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
     """Extract the events of one synchronised trip; returns (rows, skipped)."""
@@ -157,7 +185,9 @@ def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: 
     ctx_s = cfg.events.context_s
     need = list(REQUIRED_CHANNELS) + [c for c in cfg.window_channels if c in sf.data]
     rows, skipped = [], []
-    lo, hi = float(t[0]), float(t[-1])
+    lo, hi = sf.span
+    dt_grid = _grid_step(sf)                              # the trip's grid step (classify_mode's)
+    span = lambda x0, x1: slice(int(np.searchsorted(t, x0, "left")), int(np.searchsorted(t, x1, "right")))
     for r in ann.itertuples():
         def skip(reason: str) -> None:
             skipped.append({"trip": r.trip, "event": r.event, "reason": reason})  # noqa: B023 - called in this iteration
@@ -177,11 +207,11 @@ def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: 
                          and f"missing samples of {g.channel};" in f), "")
             skip(f"overlaps a data gap in {g.channel} [{g.t_start:.2f}, {g.t_end:.2f}] s{hint}")
             continue
-        k0 = int(np.argmin(np.abs(t - r.t0)))
+        k0 = _nearest(t, r.t0)
         if not (np.isfinite(sf.data["target_distance"][k0]) and np.isfinite(sf.data["target_rel_speed"][k0])):
             skip("no radar target at t0 (distance-based features undefined)")
             continue
-        sel = (t >= a - 0.6) & (t <= r.t0 + 0.6)
+        sel = span(a - 0.6, r.t0 + 0.6)                 # the context window and the jerk filter's margins (views)
         fr = {c: sf.data[c][sel] for c in sf.data}
         feats = context_features(t[sel], fr, r.t0, ctx_s)
         x = np.array([feats[f] for f in FEATURE_NAMES])
@@ -189,21 +219,23 @@ def events_from_frame(sf: SyncFrame, ann: pd.DataFrame, trip_type: str, driver: 
             bad = [f for f, v in zip(FEATURE_NAMES, x) if not np.isfinite(v)]
             skip(f"non-finite feature(s) {bad} (missing samples in the context window)")
             continue
-        act = (t >= r.t0 - 1e-9) & (t <= r.t_end + 1e-9)
+        act = span(r.t0 - 1e-9, r.t_end + 1e-9)
         acc = sf.data["accel_long"]
         if not np.all(np.isfinite(acc[act])):
             skip("non-finite longitudinal acceleration in the action window")
             continue
         try:
-            mode = classify_mode(trip_type, t, sf.data, r.t0, r.t_end, cfg.events)
+            mode = classify_mode(trip_type, t[act], {c: sf.data[c][act] for c in ("acc_state", "throttle")},
+                                 r.t0, r.t_end, cfg.events, dt=dt_grid)
         except ModeUndecidable as err:
             skip(str(err))
             continue
         prof = resample_profile(t, acc, r.t0, r.t_end, cfg.profile_points)
-        wsel = (t >= a - 1e-9) & (t <= r.t0 + 1e-9)
+        wsel = span(a - 1e-9, r.t0 + 1e-9)
         S = int(round(ctx_s * cfg.rate_hz)) + 1
         win = np.stack([np.interp(np.linspace(a, r.t0, S), t, sf.data[c]) if c in sf.data else np.full(S, np.nan)
-                        for c in cfg.window_channels]) if wsel.any() else np.full((len(cfg.window_channels), S), np.nan)
+                        for c in cfg.window_channels]) if wsel.stop > wsel.start \
+            else np.full((len(cfg.window_channels), S), np.nan)
         rows.append({"trip": r.trip, "driver": driver, "event": r.event, "mode": mode, "t0": float(r.t0),
                      "t_end": float(r.t_end), "duration_s": float(r.t_end - r.t0), "x": x, "profile": prof,
                      "window": win.astype(np.float32)})
@@ -217,8 +249,10 @@ def _trip_events(unit: tuple[str, pd.DataFrame, Path, ChannelMap | None, BuildCo
     trip, g, log_dir, channel_map, cfg, ti = unit
     try:
         path = _find_log(log_dir, trip)
-        raw = read_log(path, channel_map, cfg)
-        sf = synchronise(raw, cfg.rate_hz, cfg.max_gap_s)
+        raw = read_log(path, channel_map, cfg, build_channels(cfg))
+        pad = _WINDOW_PAD_S + 0.6
+        windows = [(float(r.t0) - cfg.events.context_s - pad, float(r.t_end) + pad) for r in g.itertuples()]
+        sf = synchronise(raw, cfg.rate_hz, cfg.max_gap_s, windows=windows)     # only the events' windows
         trip_type = str(ti["trip_type"]) if ti is not None else cfg.default_trip_type
         driver = str(ti["driver"]) if ti is not None and "driver" in ti else "unknown"
         r, s = events_from_frame(sf, g, trip_type, driver, cfg)

@@ -199,14 +199,18 @@ def read_trips(trips: str | Path | pd.DataFrame) -> pd.DataFrame:
 
 
 def classify_mode(trip_type: str, t: np.ndarray, frame: dict[str, np.ndarray], t0: float, t_end: float,
-                  cfg: EventConfig) -> str:
-    """Mode of one event (see module docstring)."""
+                  cfg: EventConfig, dt: float | None = None) -> str:
+    """Mode of one event (see module docstring).
+
+    ``t`` and ``frame`` (``acc_state``, ``throttle``) may be the whole trip or any stretch that covers
+    [t0, t_end]; ``dt``, the grid step, defaults to the median step of ``t``.
+    """
     if trip_type not in TRIP_TYPES:
         raise ValueError(f"trip type {trip_type!r} is invalid: expected one of {list(TRIP_TYPES)}")
     if trip_type in ("forced_acc", "manual"):
         return trip_type
     win = (t >= t0) & (t <= t_end)
-    dt = float(np.median(np.diff(t)))
+    dt = float(np.median(np.diff(t))) if dt is None else float(dt)
     for ch in ("acc_state", "throttle"):
         n_bad = int((~np.isfinite(frame[ch][win])).sum())
         if n_bad:

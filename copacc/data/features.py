@@ -49,8 +49,11 @@ Examples
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
-from scipy.signal import savgol_filter
+from scipy.ndimage import convolve1d
+from scipy.signal import savgol_coeffs, savgol_filter
 
 __all__ = ["FEATURE_NAMES", "FEATURE_UNITS", "REQUIRED_CHANNELS", "context_features", "derivative",
            "CONTEXT_WINDOW_S", "ACC_ENGAGED_STATES"]
@@ -74,18 +77,33 @@ CONTEXT_WINDOW_S = 5.0
 ACC_ENGAGED_STATES = (2, 3, 4)
 
 
-def derivative(x: np.ndarray, dt: float, window_s: float = 0.5) -> np.ndarray:
+@functools.lru_cache(maxsize=64)
+def _sg_coefficients(n: int, dt: float) -> np.ndarray:
+    """The Savitzky–Golay first-derivative filter (order 2, ``n`` samples, step ``dt``), as
+    :func:`scipy.signal.savgol_filter` computes it."""
+    return savgol_coeffs(n, 2, deriv=1, delta=dt)
+
+
+def _window_samples(dt: float, window_s: float) -> int:
+    return max(5, int(round(window_s / dt)) | 1)
+
+
+def derivative(x: np.ndarray, dt: float, window_s: float = 0.5, edges: bool = True) -> np.ndarray:
     """First derivative by a Savitzky–Golay fit (order 2, ``window_s`` long, odd sample count).
 
     NaN-safe: a stretch with a non-finite sample has no derivative — the result is all NaN (a
     feature computed from it is non-finite, and the event is skipped with that reason).
+    ``edges=False``: the samples within half a window of either end are left unfitted (those of the
+    plain convolution; the others are the same numbers), for a caller that does not read them.
     """
     x = np.asarray(x, float)
     if not np.all(np.isfinite(x)):
         return np.full(x.shape, np.nan)
-    n = max(5, int(round(window_s / dt)) | 1)
+    n = _window_samples(dt, window_s)
     if len(x) < n:
         return np.gradient(x, dt)
+    if not edges:       # savgol_filter(mode="interp") without its polynomial fits at the two edges
+        return convolve1d(x, _sg_coefficients(n, float(dt)), mode="constant")
     return savgol_filter(x, n, 2, deriv=1, delta=dt, mode="interp")
 
 
@@ -98,6 +116,11 @@ def _derivative_of_runs(x: np.ndarray, dt: float, window_s: float) -> np.ndarray
         if b - a >= 5:
             out[a:b] = derivative(x[a:b], dt, window_s)
     return out
+
+
+def _span(t: np.ndarray, lo: float, hi: float) -> slice:
+    """The index range of ``lo <= t <= hi`` on sorted ``t``."""
+    return slice(int(np.searchsorted(t, lo, "left")), int(np.searchsorted(t, hi, "right")))
 
 
 def _at(t: np.ndarray, x: np.ndarray, t0: float) -> float:
@@ -118,9 +141,12 @@ def context_features(t: np.ndarray, frame: dict[str, np.ndarray], t0: float, win
     """
     dt = float(np.median(np.diff(t)))
     margin = jerk_window_s
-    ext = (t >= t0 - window_s - margin - 1e-9) & (t <= t0 + margin + 1e-9)
-    win = (t >= t0 - window_s - 1e-9) & (t <= t0 + 1e-9)
-    inner = win[ext]
+    ext = _span(t, t0 - window_s - margin - 1e-9, t0 + margin + 1e-9)     # sorted t: index ranges
+    win = _span(t, t0 - window_s - 1e-9, t0 + 1e-9)
+    inner = slice(win.start - ext.start, win.stop - ext.start)
+    # the window lies half a filter length inside the stretch: its jerks need no edge fit
+    h = _window_samples(dt, jerk_window_s) // 2
+    edges = not (inner.start >= h and (ext.stop - ext.start) - inner.stop >= h)
     v = _at(t, frame["speed"], t0)
     rel = _at(t, frame["target_rel_speed"], t0)
     dist = _at(t, frame["target_distance"], t0)
@@ -128,8 +154,8 @@ def context_features(t: np.ndarray, frame: dict[str, np.ndarray], t0: float, win
     vset = _at(t, frame["acc_set_speed"], t0)
     engaged = (int(round(state)) in ACC_ENGAGED_STATES) and vset > 0
     v_target = vset if engaged else _at(t, frame["speed_limit"], t0)
-    jerk = derivative(frame["accel_long"][ext], dt, jerk_window_s)[inner]
-    lat_jerk = derivative(frame["accel_lat"][ext], dt, jerk_window_s)[inner]
+    jerk = derivative(frame["accel_long"][ext], dt, jerk_window_s, edges)[inner]
+    lat_jerk = derivative(frame["accel_lat"][ext], dt, jerk_window_s, edges)[inner]
     if "target_accel" in frame:
         ta = frame["target_accel"][win]
     else:

@@ -144,14 +144,19 @@ def is_twin_parquet(path: str | Path) -> bool:
     return b"copacc" in md
 
 
-def identity_map(name: str = "twin") -> ChannelMap:
-    """Channel map of the twin's logs: canonical names and units, every channel present."""
+def identity_map(name: str = "twin", channels: set[str] | None = None) -> ChannelMap:
+    """Channel map of the twin's logs: canonical names and units, every channel present (or ``channels``)."""
     from copacc.data.channels import CHANNELS
-    return ChannelMap(name, {c: {"source": c, "unit": s.unit} for c, s in CHANNELS.items()})
+    return ChannelMap(name, {c: {"source": c, "unit": s.unit} for c, s in CHANNELS.items()
+                             if channels is None or c in channels})
 
 
-def read_twin_log(path: str | Path, channel_map: ChannelMap | None = None) -> RawLog:
-    """Read a twin grouped Parquet log; each channel keeps its message group's timestamps."""
+def read_twin_log(path: str | Path, channel_map: ChannelMap | None = None,
+                  channels: set[str] | None = None) -> RawLog:
+    """Read a twin grouped Parquet log; each channel keeps its message group's timestamps.
+
+    ``channels``: read only these canonical channels (the others are absent, as in a log without them).
+    """
     import pyarrow.parquet as pq
 
     from copacc.data.twin.logger import read_twin_parquet
@@ -162,16 +167,17 @@ def read_twin_log(path: str | Path, channel_map: ChannelMap | None = None) -> Ra
     meta = json.loads((pq.read_schema(path).metadata or {}).get(b"copacc", b"{}"))
     if "groups" not in meta:
         raise ChannelMapError(f"{path}: not a twin grouped Parquet log (no 'copacc' schema metadata)")
-    cm = channel_map or identity_map()
+    cm = channel_map or identity_map(channels=channels)
     by_source = {}
     try:
-        groups = read_twin_parquet(path).items()
+        groups = read_twin_parquet(path, channels).items()
     except Exception as err:  # noqa: BLE001 - pyarrow raises several types for a damaged file
         raise LogReadError(f"{path}: not a readable twin Parquet log (truncated or corrupt?): {err}") from None
     for g, df in groups:
         t = df["t"].to_numpy(float)
         for ch in meta["groups"][g]:
-            by_source[ch] = (t, df[ch].to_numpy(float))
+            if ch in df:
+                by_source[ch] = (t, df[ch].to_numpy(float))
     signals, missing, notes = cm.read(by_source.get, list(by_source), str(path))
     return RawLog(str(path), signals, {"trip": meta.get("trip"), "start_time": meta.get("start_time"),
                                        "missing": missing, "layout": "twin", "notes": notes,

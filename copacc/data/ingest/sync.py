@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -89,6 +90,9 @@ class SyncFrame:
         The log the frame came from.
     rate_hz : float
         Grid rate.
+    span_s : (float, float) or None
+        First and last time of the whole grid; the frame holds only the grid points inside
+        ``windows`` when :func:`synchronise` was given some (None: ``t[0], t[-1]``).
     """
 
     t: np.ndarray
@@ -97,6 +101,12 @@ class SyncFrame:
     fixes: list[str] = field(default_factory=list)
     source: str = ""
     rate_hz: float = 50.0
+    span_s: tuple[float, float] | None = None
+
+    @property
+    def span(self) -> tuple[float, float]:
+        """First and last time of the whole grid (s)."""
+        return self.span_s if self.span_s is not None else (float(self.t[0]), float(self.t[-1]))
 
     def to_frame(self) -> pd.DataFrame:
         """The frame as a DataFrame indexed by time (s)."""
@@ -161,12 +171,36 @@ def _clean(t: np.ndarray, v: np.ndarray, name: str, source: str, fixes: list[str
     return t, v
 
 
-def _check_time_scale(log: RawLog, cleaned: dict[str, tuple[np.ndarray, np.ndarray]], rate_hz: float) -> None:
+class _SharedTimes:
+    """What is computed from a channel's timestamps, once for every channel with the same ones (a message
+    group's: equal arrays, whatever object holds them)."""
+
+    def __init__(self) -> None:
+        self._seen: list[tuple[np.ndarray, Any]] = []
+
+    def get(self, t: np.ndarray, compute: Any) -> Any:
+        for u, value in self._seen:
+            if u is t or (len(u) == len(t) and (not len(t) or (u[0] == t[0] and u[-1] == t[-1]))
+                          and np.array_equal(u, t)):
+                return value
+        value = compute()
+        self._seen.append((t, value))
+        return value
+
+
+def _period(times: _SharedTimes, t: np.ndarray) -> float:
+    """The median sample period of timestamps ``t`` (computed once per distinct array of ``times``)."""
+    return times.get(t, lambda: float(np.median(np.diff(t))) if len(t) > 1 else 0.0)
+
+
+def _check_time_scale(log: RawLog, cleaned: dict[str, tuple[np.ndarray, np.ndarray]], rate_hz: float,
+                      times: _SharedTimes | None = None) -> None:
     """Stop when the timestamps cannot be in seconds (see the module docstring)."""
     unit = log.meta.get("time_unit", "s")
     where = f"the channel map's time_unit = {unit!r}" + (f" (map {log.meta['channel_map']!r})"
                                                           if log.meta.get("channel_map") else "")
-    periods = {c: float(np.median(np.diff(t))) for c, (t, _) in cleaned.items() if len(t) > 2}
+    times = times if times is not None else _SharedTimes()
+    periods = {c: _period(times, t) for c, (t, _) in cleaned.items() if len(t) > 2}
     if periods:
         ch = min(periods, key=periods.get)
         p = periods[ch]
@@ -187,12 +221,27 @@ def _check_time_scale(log: RawLog, cleaned: dict[str, tuple[np.ndarray, np.ndarr
                                  f"{rate_hz:g} Hz): timestamps in the wrong unit ({where})?")
 
 
+def _positions(t: np.ndarray, grid: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Where each grid point falls among the samples ``t`` (len >= 2): left / right sample, their times,
+    and whether it is inside [t[0], t[-1]] — shared by every channel with the same timestamps."""
+    j = np.searchsorted(t, grid, side="right")          # t[j-1] <= g < t[j]
+    inside = (grid >= t[0]) & (grid <= t[-1])
+    jl = np.clip(j - 1, 0, len(t) - 1)
+    jr = np.clip(j, 0, len(t) - 1)
+    at_end = grid == t[-1]
+    jl = np.where(at_end, len(t) - 1, jl)
+    jr = np.where(at_end, len(t) - 1, jr)
+    return inside, jl, jr, t[jl], t[jr]
+
+
 def resample_channel(t: np.ndarray, v: np.ndarray, grid: np.ndarray, kind: str,
-                     max_gap_s: float) -> tuple[np.ndarray, list[tuple[float, float]]]:
+                     max_gap_s: float, positions: tuple[np.ndarray, ...] | None = None
+                     ) -> tuple[np.ndarray, list[tuple[float, float]]]:
     """Resample one channel (strictly increasing ``t``) onto ``grid``; return values and gaps.
 
     Linear for ``kind == "continuous"`` (NaN samples propagate to their neighbourhood), nearest
     neighbour for ``"discrete"``. Grid points outside [t[0], t[-1]] or inside a gap are NaN.
+    ``positions``: :func:`_positions` of ``t`` on ``grid``, when several channels share ``t``.
     """
     out = np.full(len(grid), np.nan)
     gaps: list[tuple[float, float]] = []
@@ -202,14 +251,7 @@ def resample_channel(t: np.ndarray, v: np.ndarray, grid: np.ndarray, kind: str,
         hit = np.isclose(grid, t[0], atol=1e-9)
         out[hit] = v[0]
         return out, gaps
-    j = np.searchsorted(t, grid, side="right")          # t[j-1] <= g < t[j]
-    inside = (grid >= t[0]) & (grid <= t[-1])
-    jl = np.clip(j - 1, 0, len(t) - 1)
-    jr = np.clip(j, 0, len(t) - 1)
-    at_end = grid == t[-1]
-    jl = np.where(at_end, len(t) - 1, jl)
-    jr = np.where(at_end, len(t) - 1, jr)
-    tl, tr = t[jl], t[jr]
+    inside, jl, jr, tl, tr = _positions(t, grid) if positions is None else positions
     span = tr - tl
     if kind == "discrete":
         pick = np.where((grid - tl) <= (tr - grid), jl, jr)
@@ -226,7 +268,7 @@ def resample_channel(t: np.ndarray, v: np.ndarray, grid: np.ndarray, kind: str,
 
 def synchronise(log: RawLog, rate_hz: float = 50.0, max_gap_s: float = 0.5, t_start: float | None = None,
                 t_end: float | None = None, channels: list[str] | None = None,
-                gap_periods: float = 2.5) -> SyncFrame:
+                gap_periods: float = 2.5, windows: list[tuple[float, float]] | None = None) -> SyncFrame:
     """Put every channel of ``log`` on one grid of ``rate_hz`` (see module docstring).
 
     Parameters
@@ -243,6 +285,10 @@ def synchronise(log: RawLog, rate_hz: float = 50.0, max_gap_s: float = 0.5, t_st
         Grid span; default the span of all channels, grid aligned to multiples of 1 / rate_hz.
     channels : list of str, optional
         Channels to synchronise (default: all in the log).
+    windows : list of (float, float), optional
+        Keep only the grid points inside these time spans (s): the same values at the same points as
+        the whole grid, computed for a fraction of it (an EventSet build needs the events' windows only).
+        Gaps are those of the whole log; :attr:`SyncFrame.span` is the whole grid's.
     """
     if not rate_hz > 0:
         raise ValueError(f"rate_hz must be > 0, got {rate_hz}")
@@ -255,27 +301,37 @@ def synchronise(log: RawLog, rate_hz: float = 50.0, max_gap_s: float = 0.5, t_st
     absent = set(log.meta["nan_absent"]) if "nan_absent" in log.meta else set(NAN_ABSENT_CHANNELS)
     fixes: list[str] = []
     cleaned = {ch: _clean(*log.signals[ch], ch, log.source, fixes, ch in absent) for ch in chans}
-    _check_time_scale(log, cleaned, rate_hz)
+    periods = _SharedTimes()                             # channels of one message group share their timestamps
+    _check_time_scale(log, cleaned, rate_hz, periods)
     spans = [(float(t[0]), float(t[-1])) for t, _ in cleaned.values() if len(t)]
     if not spans:
         raise ValueError(f"{log.source}: no channel has a usable sample (channels {chans}; see the fixes: {fixes})")
     lo = min(a for a, _ in spans) if t_start is None else t_start
     hi = max(b for _, b in spans) if t_end is None else t_end
     k0, k1 = int(np.ceil(lo * rate_hz - 1e-9)), int(np.floor(hi * rate_hz + 1e-9))
-    grid = np.arange(k0, k1 + 1) / rate_hz
+    ks = np.arange(k0, k1 + 1)
+    if windows is not None:
+        keep = np.zeros(len(ks), bool)
+        for a, b in windows:
+            keep[max(0, int(np.ceil(a * rate_hz - 1e-9)) - k0): max(0, int(np.floor(b * rate_hz + 1e-9)) - k0 + 1)] = True
+        ks = ks[keep]
+    grid = ks / rate_hz
+    g_lo, g_hi = k0 / rate_hz, k1 / rate_hz              # the whole grid's ends (edge gaps, the span)
     data, gaps = {}, []
+    positions = _SharedTimes()
     for ch in chans:
         t, v = cleaned[ch]
         kind = CHANNELS[ch].kind if ch in CHANNELS else "continuous"
-        period = float(np.median(np.diff(t))) if len(t) > 1 else 0.0
+        period = _period(periods, t)
+        pos = positions.get(t, lambda t=t: _positions(t, grid) if len(t) > 1 else None)
         limit = max(max_gap_s, gap_periods * period)
-        data[ch], g = resample_channel(t, v, grid, kind, limit)
+        data[ch], g = resample_channel(t, v, grid, kind, limit, pos)
         gaps += [Gap(ch, a, b) for a, b in g]
-        if len(t) and len(grid):                       # a channel that starts late / ends early: gaps at the edges
-            if t[0] - grid[0] > limit:
-                gaps.append(Gap(ch, float(grid[0]), float(t[0])))
-            if grid[-1] - t[-1] > limit:
-                gaps.append(Gap(ch, float(t[-1]), float(grid[-1])))
+        if len(t) and k1 >= k0:                        # a channel that starts late / ends early: gaps at the edges
+            if t[0] - g_lo > limit:
+                gaps.append(Gap(ch, float(g_lo), float(t[0])))
+            if g_hi - t[-1] > limit:
+                gaps.append(Gap(ch, float(t[-1]), float(g_hi)))
     notes = log.meta.get("notes") or []
     fixes += [f"{k}: {v}" for k, v in notes.items()] if isinstance(notes, dict) else [str(n) for n in notes]
-    return SyncFrame(grid, data, gaps, fixes, log.source, rate_hz)
+    return SyncFrame(grid, data, gaps, fixes, log.source, rate_hz, None if windows is None else (g_lo, g_hi))
