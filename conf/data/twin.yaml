@@ -155,6 +155,7 @@ twin:
     accel_bias_sd_mps2: 0.02
     formats: [parquet, mdf4]
     write_truth_state: true
+    channels: null                  # log only these (null: all); the fleet logs what the EventSet build reads
     annotation_jitter_s: 0.1
     transition_s: 6.0
     profile_points: 100

@@ -131,6 +131,9 @@ class LoggerConfig:
     accel_bias_sd_mps2: float = ranged(0.02, 0, 1, "m/s^2")       #: per-trip IMU bias
     formats: list[str] = field(default_factory=lambda: ["parquet", "mdf4"])
     write_truth_state: bool = True         #: also write the noise-free 100 Hz state (ground truth)
+    #: log only these channels (None: every channel). A fleet logs what the EventSet build reads
+    #: (``conf/experiment/fleet.yaml``); the logged channels' samples are those of a full log
+    channels: list[str] | None = None
     annotation_jitter_s: float = ranged(0.1, 0, 2, "s")       #: standard deviation of a human annotator's t0 / t_end
     transition_s: float = ranged(6.0, 1, 600, "s")              #: cruising stretch between encounters
     profile_points: int = 100              #: L of the desired-profile ground truth
@@ -152,6 +155,12 @@ class LoggerConfig:
         if not isinstance(self.formats, (list, tuple)) or not self.formats or \
                 not set(self.formats) <= {"parquet", "mdf4"}:
             _fail(f"{p}.formats", self.formats, "a non-empty list of 'parquet' and/or 'mdf4'")
+        if self.channels is not None:
+            from copacc.data.twin.logger import GROUPS
+            logged = [c for g in GROUPS.values() for c in g]
+            if not isinstance(self.channels, (list, tuple)) or not self.channels or \
+                    not set(self.channels) <= set(logged):
+                _fail(f"{p}.channels", self.channels, f"null (every channel) or a non-empty list of {logged}")
         if not isinstance(self.profile_points, int) or isinstance(self.profile_points, bool) \
                 or not 4 <= self.profile_points <= 10000:
             _fail(f"{p}.profile_points", self.profile_points, "an integer, 4 <= value <= 10000")

@@ -94,19 +94,26 @@ def log_trip(t_s: np.ndarray, state: dict[str, np.ndarray], cfg: LoggerConfig,
              rng: np.random.Generator) -> dict[str, pd.DataFrame]:
     """Turn a trip's noise-free 100 Hz state into logged message groups.
 
-    Returns one DataFrame per group with column ``t`` and the group's channels.
+    Returns one DataFrame per group with column ``t`` and the group's channels. With ``cfg.channels``
+    (a projection) only those are logged, and the groups without one are left out; the random draws of
+    the others are still made, so each logged channel carries the same samples and noise as in a full log.
     """
     duration = float(t_s[-1])
     dt = float(t_s[1] - t_s[0])
     bias = rng.normal(0.0, cfg.accel_bias_sd_mps2)
+    keep = None if cfg.channels is None else set(cfg.channels)
     out: dict[str, pd.DataFrame] = {}
     for group, channels in GROUPS.items():
         ts = sample_times(duration, cfg.rates_hz[group], cfg.jitter_fraction, cfg.drop_prob, rng)
         idx = np.minimum(np.floor(ts / dt + 1e-9).astype(int), len(t_s) - 1)   # zero-order hold index
         cols: dict[str, np.ndarray] = {"t": ts}
         for ch in channels:
-            src = state[SOURCE.get(ch, ch)]
             spec = CHANNELS[ch]
+            if keep is not None and ch not in keep:
+                if spec.kind != "discrete" and cfg.noise.get(ch, 0.0) > 0:
+                    rng.normal(0.0, cfg.noise[ch], len(ts))        # the draw a full log makes (same streams)
+                continue
+            src = state[SOURCE.get(ch, ch)]
             if spec.kind == "discrete":
                 cols[ch] = src[idx].astype(np.int16)
                 continue
@@ -126,9 +133,11 @@ def log_trip(t_s: np.ndarray, state: dict[str, np.ndarray], cfg: LoggerConfig,
                 val = np.clip(val, 0.0, 100.0)
             res = RESOLUTION[ch]
             cols[ch] = (np.round(val / res) * res).astype(np.float32)
+        if len(cols) == 1:
+            continue                                               # a group with no logged channel
         df = pd.DataFrame(cols)
         if group in _ONLY_WHERE_DEFINED:
-            df = df[np.isfinite(df[list(channels)]).all(axis=1)].reset_index(drop=True)
+            df = df[np.isfinite(df[[c for c in channels if c in cols]]).all(axis=1)].reset_index(drop=True)
         out[group] = df
     return out
 
@@ -231,7 +240,7 @@ def write_mdf4(path: Path, groups: dict[str, pd.DataFrame], start_time: str) -> 
     for g, df in groups.items():
         ts = df["t"].to_numpy()
         sigs = []
-        for ch in GROUPS[g]:
+        for ch in (c for c in GROUPS[g] if c in df.columns):
             spec = CHANNELS[ch]
             vals = df[ch].to_numpy()
             sigs.append(Signal(vals, ts, name=ch, unit=spec.unit, comment=spec.description))
