@@ -111,6 +111,21 @@ class FleetOutcome:
 
 
 # -- engine tasks (module level: they are pickled to the workers) ------------------------------
+#: the source code a fleet task runs (relative to the copacc package): this module's tasks, the evaluation
+#: layer (the fleet's statistics and metrics; the package imports its protocol) and the models. The task
+#: key digests these only, so an edit elsewhere (the twin, a page writer, the CLI) reuses every driver's
+#: result; ``tests/run/test_fleet_app.py`` checks that every copacc module the tasks load lies inside.
+FLEET_TASK_SOURCES: tuple[str, ...] = (
+    "__init__.py", "resolvers.py", "run/__init__.py", "run/fleet.py", "evaluate", "zoo", "data/__init__.py",
+    "data/channels.py", "data/eventset.py", "data/features.py", "data/profiles.py")
+
+
+def fleet_code_digest() -> str:
+    """The digest of :data:`FLEET_TASK_SOURCES` (part of every fleet task's key)."""
+    from copacc.data.provenance import source_digest
+    return source_digest(FLEET_TASK_SOURCES)
+
+
 def _fit(model: Any, X: np.ndarray, A: np.ndarray, W: np.ndarray | None) -> Any:
     from sklearn.base import clone
 
@@ -172,7 +187,6 @@ def run_fleet(cfg: DictConfig) -> FleetOutcome:
     from copacc.engine import TaskStore, run_keyed
     from copacc.evaluate.fleet import driver_folds, shrinkage_prior, split_driver
     from copacc.run.data import get_eventset
-    from copacc.run.identity import code_digest
     from copacc.run.models import model_label
 
     t0 = time.time()
@@ -215,7 +229,7 @@ def run_fleet(cfg: DictConfig) -> FleetOutcome:
         W = es.windows if needs_windows(model) else None     # (N, C, T) float32: sent to the workers only if read
         base = {"model": _plain(cfg.model), "seed": int(cfg.seed), "train_modes": modes, "test_size": fc.test_size,
                 "min_train_events": fc.min_train_events, "folds": fc.population_folds, "drivers": drivers,
-                "code": code_digest()}
+                "code": fleet_code_digest()}
         fp = es.fingerprint
         # 2. population models, one per fold
         pop_items = {}

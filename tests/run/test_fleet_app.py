@@ -201,3 +201,45 @@ def test_the_page_and_the_readme_block_are_written_from_the_run(cache, tmp_path,
     again = comparison_table(out.rows, list(comp["metric"]), n_boot=200, seed=0)
     pd.testing.assert_frame_equal(comp.fillna(""), again.fillna(""), check_dtype=False)
     assert (docs / "fleet" / "learning_curve.png").stat().st_size > 0
+
+
+#: what a fleet task loads: the population task and a driver task of the fleet's hybrid (ridge decoder) and
+#: of the MLP, on synthetic data, in a fresh process
+_TASKS = """
+import json, sys
+import numpy as np
+from sklearn.ensemble import RandomForestClassifier
+from copacc.run.fleet import driver_task, population_task
+from copacc.zoo.basic_decoders import RidgeDecoder
+from copacc.zoo.clustering import AgglomerativeClusterer
+from copacc.zoo.k_selection import FixedK
+from copacc.zoo.mlp_profile import MlpProfile
+from copacc.zoo.pipeline import HybridProfilePredictor
+rng = np.random.default_rng(0)
+X, A = rng.normal(size=(40, 11)), np.cumsum(rng.normal(size=(40, 20)), axis=1)
+for model in (HybridProfilePredictor(AgglomerativeClusterer(), FixedK(2), RandomForestClassifier(10, random_state=0),
+                                     RidgeDecoder()), MlpProfile(max_epochs=3, random_state=0)):
+    m = population_task({"model": model, "X": X, "A": A, "W": None})
+    driver_task({"driver": "d0", "A_te": A[:5], "dur_te": np.full(5, 10.0), "mode_te": np.array(["override"] * 5),
+                 "sigma2": np.ones(20), "tau2": np.ones(20), "X_tr": X, "A_tr": A, "X_te": X[:5], "sizes": [10, 20],
+                 "pop_te": m.predict(X[:5]), "pop_res_tr": A - m.predict(X), "model": model})
+print(json.dumps(sorted(m.__file__ for k, m in sys.modules.items() if k.split(".")[0] == "copacc")))
+"""
+
+
+@pytest.mark.slow   # a subprocess
+def test_the_task_key_covers_every_module_a_fleet_task_loads() -> None:
+    """A fleet task's key digests FLEET_TASK_SOURCES only: every copacc module the tasks load must lie
+    inside (one outside would let a changed model or metric reuse stale driver results)."""
+    import json
+    import subprocess
+    import sys
+
+    from copacc.data.provenance import PACKAGE_ROOT, source_files
+    from copacc.run.fleet import FLEET_TASK_SOURCES
+    r = subprocess.run([sys.executable, "-c", _TASKS], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert r.returncode == 0, r.stderr[-2000:]
+    loaded = {Path(f).resolve() for f in json.loads(r.stdout.strip().splitlines()[-1])}
+    covered = {p.resolve() for p in source_files(FLEET_TASK_SOURCES, PACKAGE_ROOT)}
+    assert loaded and loaded <= covered, sorted(str(p.relative_to(PACKAGE_ROOT)) for p in loaded - covered)
+    assert not any("data/twin" in str(p) or "/run/train" in str(p) for p in covered)   # the twin's edits reuse results
