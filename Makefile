@@ -22,7 +22,7 @@ TEST_WORKERS ?= 2
 install_torch = $(1)/bin/pip install --quiet --no-deps --require-hashes --no-index -r $(VENV)/torch.lock 2>/dev/null \
   || $(1)/bin/pip install --quiet --no-deps --require-hashes --index-url $(TORCH_INDEX) -r $(VENV)/torch.lock
 
-.PHONY: run test lint test-slow test-all results crossover personalise calibration fleet docs bench bench-serve bench-fleet lock check-lowest venv deps unlocked clean
+.PHONY: run test lint test-slow test-all results crossover personalise calibration fleet docs bench bench-serve bench-fleet bench-tests mutants lock check-lowest venv deps unlocked clean
 
 venv: $(STAMP)
 
@@ -102,6 +102,16 @@ bench-serve: $(STAMP)
 # scalable Ward's agreement with Ward: benchmarks/results/ and the README's bench-fleet block.
 bench-fleet: $(STAMP)
 	$(PY) benchmarks/bench_fleet.py --readme
+
+# make test cold at a base commit (ece253f: before the test-suite issue) and at HEAD, side by side:
+# docs/testing.md's bench-tests block (commit first: HEAD is checked out into a worktree).
+bench-tests: $(STAMP)
+	$(PY) benchmarks/bench_tests.py --readme
+
+# Mutation testing of the modules that decide the verdict (tests/mutants.py; outside CI, ~1 h on 2 cores):
+# docs/mutants/*.json and the kill rates of docs/mutants/summary.md.
+mutants: $(STAMP)
+	$(PY) -m tests.mutants
 
 # Re-resolve requirements.lock (newest releases within pyproject.toml's bounds, for CPython 3.11 on
 # Linux x86_64, with hashes), then `make test`. uv comes from the lock itself.
