@@ -24,31 +24,15 @@ import re
 import shutil
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
 from pathlib import Path
 
 from _results import append_rows, markdown
+from _revisions import checkout, clean_env, git
 
 ROOT = Path(__file__).resolve().parents[1]
 _log = logging.getLogger("bench_tests")
-
-
-def _git(*args: str) -> str:
-    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
-
-
-def _venv(where: Path, tree: Path) -> Path:
-    """A venv at ``where`` seeing the project venv's packages, with ``tree``'s copacc installed editable."""
-    subprocess.run([sys.executable, "-m", "venv", str(where)], check=True)
-    py = where / "bin" / "python"
-    site = subprocess.run([str(py), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          capture_output=True, text=True, check=True).stdout.strip()
-    (Path(site) / "_copacc_project_deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([str(py), "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "-e", str(tree)],
-                   check=True, env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    return py
 
 
 def _counts(out: str) -> dict[str, int]:
@@ -60,25 +44,18 @@ def _counts(out: str) -> dict[str, int]:
 
 def measure(rev: str, scratch: Path, workers: int) -> dict[str, object]:
     """Check ``rev`` out, make its venv, run its fast tier cold; the row of the table."""
-    tree = scratch / f"tree-{rev}"
-    _git("worktree", "add", "--force", "--detach", str(tree), rev)
-    try:
-        py = _venv(scratch / f"venv-{rev}", tree)
-        env = {k: v for k, v in os.environ.items() if not k.startswith(("COPACC_", "MLFLOW_"))}
-        env.update({"NUMBA_CACHE_DIR": str(scratch / f"numba-{rev}"), "COPACC_SHARED_DATA": str(ROOT.parent / "shared"
-                                                                                                / "data")})
+    with checkout(rev, scratch) as (tree, py):
+        env = clean_env(NUMBA_CACHE_DIR=str(scratch / f"numba-{rev}"),
+                        COPACC_SHARED_DATA=str(ROOT.parent / "shared" / "data"))
         cmd = [str(py), "-m", "pytest", "-m", "not slow", "-q", "-n", str(workers), "-p", "no:cacheprovider",
                "--basetemp", str(scratch / f"tmp-{rev}")]
         _log.info("%s: %s", rev, " ".join(cmd[1:]))
         t = time.perf_counter()
         r = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
         wall = time.perf_counter() - t
-        counts = _counts(r.stdout)
-        if r.returncode not in (0, 1):
-            raise RuntimeError(f"{rev}: pytest exited {r.returncode}: {r.stdout[-2000:]}{r.stderr[-2000:]}")
-        return {"revision": rev, "commit": _git("rev-parse", "--short", rev), "wall_s": round(wall, 1), **counts}
-    finally:
-        _git("worktree", "remove", "--force", str(tree))
+    if r.returncode not in (0, 1):
+        raise RuntimeError(f"{rev}: pytest exited {r.returncode}: {r.stdout[-2000:]}{r.stderr[-2000:]}")
+    return {"revision": rev, "commit": git("rev-parse", "--short", rev), "wall_s": round(wall, 1), **_counts(r.stdout)}
 
 
 def main() -> None:

@@ -5,9 +5,10 @@ A *mutant* is the module with one small change a bug could make — a comparison
 one, a ``not`` dropped, ``and`` for ``or``, ``True`` for ``False``. Each mutant is loaded *in memory*
 (an import hook serves the mutated code under the module's name; nothing on disk changes) in a
 forked child of a process that has already imported the heavy third-party packages, and the module's
-tests (:data:`MODULES`, fast tier) run against it, stopping at the first failure. A mutant is
+tests (its doctests and :data:`MODULES`, fast tier) run against it, stopping at the first failure. A mutant is
 **killed** when a test fails (or the run passes its time limit), **survives** otherwise. Error
-messages, log calls and docstrings are not mutated (a different message is not a different verdict).
+messages, log calls, docstrings and figure-drawing functions (``plot_*``) are not mutated (a different
+message or line width is not a different verdict).
 
 The twin data set of the tests is simulated once (``COPACC_TEST_CACHE``); the EventSet is rebuilt by
 every mutant (``COPACC_TEST_FRESH_BUILD``), since a builder mutated in memory must not read a cache.
@@ -42,17 +43,18 @@ _log = logging.getLogger("mutants")
 
 #: module (path from the checkout) -> its tests (fast tier)
 MODULES: dict[str, list[str]] = {
-    "copacc/evaluate/statistics.py": ["tests/evaluate/test_statistics.py", "tests/evaluate/test_leaderboard.py",
-                                      "tests/evaluate/test_fleet_stats.py"],
+    "copacc/evaluate/statistics.py": ["tests/evaluate/test_statistics_oracles.py", "tests/evaluate/test_statistics.py",
+                                      "tests/evaluate/test_leaderboard.py", "tests/evaluate/test_fleet_stats.py"],
     "copacc/evaluate/splits.py": ["tests/evaluate/test_splits.py", "tests/evaluate/test_leakage.py",
                                   "tests/evaluate/test_protocol.py"],
-    "copacc/evaluate/protocol.py": ["tests/evaluate/test_protocol.py", "tests/evaluate/test_leakage.py",
+    "copacc/evaluate/protocol.py": ["tests/evaluate/test_protocol_config.py", "tests/evaluate/test_protocol.py",
+                                    "tests/evaluate/test_leakage.py",
                                     "tests/evaluate/test_zoo_protocol.py", "tests/evaluate/test_uncertainty_protocol.py"],
     "copacc/data/build.py": ["tests/data/test_build_twin.py", "tests/data/test_build_bad_input.py",
                              "tests/data/test_bad_input_cases.py", "tests/data/test_build_resume.py"],
-    "copacc/data/events.py": ["tests/data/test_build_twin.py", "tests/data/test_bad_input_cases.py",
+    "copacc/data/events.py": ["tests/data/test_events_rules.py", "tests/data/test_build_twin.py", "tests/data/test_bad_input_cases.py",
                               "tests/data/test_build_bad_input.py", "tests/data/test_features_profiles.py"],
-    "copacc/data/features.py": ["tests/data/test_features_profiles.py", "tests/data/test_build_twin.py",
+    "copacc/data/features.py": ["tests/data/test_features_rules.py", "tests/data/test_features_profiles.py", "tests/data/test_build_twin.py",
                                 "tests/data/test_build_bad_input.py"],
 }
 #: the third-party packages the parent imports before forking (the children inherit them)
@@ -85,13 +87,16 @@ class Mutant:
 
 
 def _skipped_lines(tree: ast.AST) -> set[int]:
-    """Lines of docstrings, raised errors, warnings and log calls, ``__all__`` and annotations: not mutated."""
+    """Lines of docstrings, raised errors, warnings and log calls, ``__all__``, annotations and figure-drawing
+    functions (``plot_*``: a figure's geometry, not a number of the verdict): not mutated."""
     out: set[int] = set()
 
     def span(node: ast.AST) -> None:
         out.update(range(node.lineno, (node.end_lineno or node.lineno) + 1))
     for node in ast.walk(tree):
-        if isinstance(node, ast.Raise):
+        if isinstance(node, ast.FunctionDef) and node.name.startswith("plot_"):
+            span(node)
+        elif isinstance(node, ast.Raise):
             span(node)
         elif isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant) and isinstance(node.value.value, str):
             span(node)                                                       # docstrings
@@ -206,14 +211,18 @@ class _Serve(importlib.abc.MetaPathFinder, importlib.abc.Loader):
 def _child(module: str, code: object | None, tests: list[str], result: Path) -> None:
     """In the forked child: serve the mutant, run the tests, write the outcome, exit."""
     import pytest
-    if code is not None:
-        name = module[:-3].replace("/", ".")
-        sys.meta_path.insert(0, _Serve(name, str(ROOT / module), code))
+    serve = None if code is None else _Serve(module[:-3].replace("/", "."), str(ROOT / module), code)
     os.environ["COPACC_TEST_FRESH_BUILD"] = "1"
     os.chdir(ROOT)
 
     class First:
         failed = ""
+
+        def pytest_configure(self, config) -> None:
+            # ahead of pytest's assertion-rewriting import hook, which it puts first at start-up (it would
+            # otherwise load the module from its file)
+            if serve is not None:
+                sys.meta_path.insert(0, serve)
 
         def pytest_runtest_logreport(self, report):
             if report.failed and not First.failed:
@@ -221,7 +230,8 @@ def _child(module: str, code: object | None, tests: list[str], result: Path) -> 
     plugin = First()
     with tempfile.TemporaryDirectory() as tmp:
         rc = pytest.main([*tests, "-x", "-q", "-m", "not slow", "-p", "no:cacheprovider", "-p", "no:xdist",
-                          "-o", "addopts=--strict-markers", "--basetemp", tmp, "--no-header", "-W", "ignore"],
+                          "-o", "addopts=--strict-markers --doctest-modules", "--basetemp", tmp, "--no-header",
+                          "-W", "ignore"],
                          plugins=[plugin])
     result.write_text(json.dumps({"rc": int(rc), "killer": First.failed}))
     os._exit(0)
@@ -263,7 +273,7 @@ def _run(module: str, code: object | None, tests: list[str], limit_s: float, scr
 
 def run_module(module: str, jobs: int, scratch: Path, limit: int | None) -> list[Mutant]:
     """Run every mutant of ``module`` (``jobs`` at a time) after a baseline run that must pass."""
-    tests = [t for t in MODULES[module] if (ROOT / t).is_file()]
+    tests = [module, *(t for t in MODULES[module] if (ROOT / t).is_file())]     # its doctests first
     base, t_base, _ = _run(module, None, tests, 3600, scratch, -1)
     if base != "survived":
         raise RuntimeError(f"{module}: its tests fail without any mutation ({base}); fix them first")
