@@ -7,3 +7,5 @@ n_workers: 2             # local cluster: worker processes
 threads_per_worker: 1    # one thread each: BLAS and torch do not oversubscribe the cores
 memory_limit: auto
 progress: true
+allowed_failures: 0      # re-runs of a task whose worker process died (0: it fails at once, KilledWorker);
+                         # a cluster at `address` keeps its scheduler's distributed.scheduler.allowed-failures

@@ -6,3 +6,4 @@ n_workers: 1
 threads_per_worker: 1
 memory_limit: auto
 progress: true
+allowed_failures: 0      # (no cluster: a task that kills this process ends the job)

@@ -10,8 +10,15 @@ this process, one after the other (the reference the engine is compared with).
 
 Why Dask rather than Ray: the distributed scheduler is pure-Python wheels (no raylet or object
 store reserving a share of RAM), a local cluster of 2 processes starts within seconds on a
-2-core machine, futures carry our own keys, and a worker process that dies is replaced and its
-task re-run elsewhere (``allowed-failures``) before the task is declared failed.
+2-core machine, futures carry our own keys, and a worker process that dies is replaced.
+
+A task whose worker process dies (killed by the OS for memory, ``os._exit``, a segfault) is failed
+at once (``KilledWorker``) unless ``allowed_failures`` > 0 asks the scheduler to re-run it on another
+worker that many times first: a task that kills its worker usually kills the next one too, and Dask's
+own default (``distributed.scheduler.allowed-failures: 3``) would take four workers down with it.
+The setting is the scheduler's, so it applies to the local cluster the engine starts; a cluster at
+``address`` keeps the value its scheduler was started with (``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=0
+dask scheduler``), and the engine warns when that differs.
 
 Every task ends as an :class:`Outcome`: its value, or the error text (the traceback of an
 exception raised in the task, or the cluster's reason when its worker died). One failing task
@@ -70,6 +77,11 @@ def quiet_logger(name: str, level: int = logging.WARNING) -> Iterator[None]:
         logger.setLevel(old)
 
 
+def _scheduler_allowed_failures(dask_scheduler: Any) -> int:
+    """Run on the scheduler (``Client.run_on_scheduler``): its ``allowed_failures``."""
+    return int(dask_scheduler.allowed_failures)
+
+
 def _guarded(fn: Callable[[Any], Any], item: Any) -> tuple[bool, Any]:
     """Run ``fn(item)`` and return ``(True, value)`` or ``(False, traceback text)``: a task's
     exception is data, so a failed task does not cancel or hide the others."""
@@ -96,6 +108,10 @@ class Engine:
         Per-worker memory limit of the local cluster (Dask's syntax, ``"auto"`` shares the RAM).
     progress : bool
         Show a progress bar over the tasks of :meth:`map`.
+    allowed_failures : int
+        How many times a task whose worker process died is re-run on another worker before it fails
+        with ``KilledWorker`` (0: it is attempted once). The local cluster's scheduler gets it; a remote
+        scheduler keeps its own (a warning says so when it differs).
 
     Notes
     -----
@@ -104,13 +120,15 @@ class Engine:
     """
 
     def __init__(self, backend: str = "dask", address: str | None = None, n_workers: int = 2,
-                 threads_per_worker: int = 1, memory_limit: str = "auto", progress: bool = True) -> None:
+                 threads_per_worker: int = 1, memory_limit: str = "auto", progress: bool = True,
+                 allowed_failures: int = 0) -> None:
         self.backend = backend
         self.address = address
         self.n_workers = n_workers
         self.threads_per_worker = threads_per_worker
         self.memory_limit = memory_limit
         self.progress = progress
+        self.allowed_failures = allowed_failures
 
     # -- lifecycle ------------------------------------------------------------------------
     def _check(self) -> None:
@@ -120,6 +138,10 @@ class Engine:
             raise ValueError(f"config key 'engine.n_workers': {self.n_workers!r}, expected an integer >= 1")
         if self.address is not None and not str(self.address).strip():
             raise ValueError("config key 'engine.address': empty; null starts a local cluster")
+        if not isinstance(self.allowed_failures, int) or isinstance(self.allowed_failures, bool) \
+                or self.allowed_failures < 0:
+            raise ValueError(f"config key 'engine.allowed_failures': {self.allowed_failures!r}, expected an integer "
+                             ">= 0 (the re-runs of a task whose worker died)")
 
     def __enter__(self) -> Engine:
         self._check()
@@ -133,13 +155,29 @@ class Engine:
             if self.address:
                 self.client_ = Client(str(self.address), timeout="30s")
                 _log.info("engine: Dask cluster at %s (%d workers)", self.address, len(self.client_.scheduler_info()["workers"]))
+                self._check_remote_retries()
             else:
                 self.cluster_ = LocalCluster(n_workers=self.n_workers, threads_per_worker=self.threads_per_worker,
                                              processes=True, memory_limit=self.memory_limit, dashboard_address=None,
-                                             silence_logs=logging.ERROR)
+                                             silence_logs=logging.ERROR,
+                                             scheduler_kwargs={"allowed_failures": self.allowed_failures})
                 self.client_ = Client(self.cluster_)
                 _log.info("engine: local Dask cluster, %d worker processes", self.n_workers)
         return self
+
+    def _check_remote_retries(self) -> None:
+        """Warn when the remote scheduler re-runs a task whose worker died another number of times than
+        ``allowed_failures`` (the scheduler's setting; a client cannot change it)."""
+        try:
+            theirs = self.client_.run_on_scheduler(_scheduler_allowed_failures)
+        except Exception as err:  # noqa: BLE001 - only for the warning
+            _log.debug("engine: cannot read the scheduler's allowed-failures: %s", err)
+            return
+        if theirs != self.allowed_failures:
+            _log.warning("engine: the scheduler at %s re-runs a task whose worker died %s time(s) "
+                         "(distributed.scheduler.allowed-failures), not engine.allowed_failures=%d: set it where the "
+                         "scheduler starts (DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=%d dask scheduler)",
+                         self.address, theirs, self.allowed_failures, self.allowed_failures)
 
     def __exit__(self, *exc: Any) -> None:
         if getattr(self, "client_", None) is not None:

@@ -26,9 +26,11 @@ How a job reaches a worker
    ``JobReturn``: COMPLETED with the task's value, or FAILED with the exception the task raised.
 5. The ``JobReturn`` comes back with the worker's traceback as the exception's ``__cause__``
    (:class:`RemoteTraceback`). A value that could not travel back, a task whose worker died (Dask's
-   ``KilledWorker``, after ``distributed.scheduler.allowed-failures`` retries on other workers) or
+   ``KilledWorker``, after ``hydra.launcher.allowed_failures`` re-runs on other workers, 0 by default) or
    that was cancelled also comes back as a FAILED ``JobReturn``, with a :class:`JobLostError` saying
    what happened: :meth:`~DaskLauncher.launch` returns one ``JobReturn`` per job, in order, always.
+   A job whose worker died is attempted once (``hydra.launcher.allowed_failures: 0``): set it to ``n``
+   to have the scheduler re-run it on another worker up to ``n`` times first.
 
 On a remote cluster the workers need copacc installed (the same version) and the data, sweep folder
 and tracking store reachable: set ``tracking_uri`` to a shared store (a relative ``./mlruns`` would
@@ -201,17 +203,22 @@ class DaskLauncher(Launcher):
     memory_limit : str
         Per-worker memory limit of the local cluster (Dask's syntax; ``"auto"`` shares the RAM). A worker
         over it is restarted and its job comes back FAILED (``KilledWorker``).
+    allowed_failures : int
+        How many times a job whose worker process died is re-run on another worker before it comes back
+        FAILED (0: attempted once); the local cluster's scheduler gets it (:class:`copacc.engine.Engine`).
     """
 
     def __init__(self, address: str | None = None, n_workers: int = 2, threads_per_worker: int = 1,
-                 memory_limit: str = "auto") -> None:
-        for key, v in (("n_workers", n_workers), ("threads_per_worker", threads_per_worker)):
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"config key 'hydra.launcher.{key}': {v!r}, expected an integer >= 1")
+                 memory_limit: str = "auto", allowed_failures: int = 0) -> None:
+        for key, v, lo in (("n_workers", n_workers, 1), ("threads_per_worker", threads_per_worker, 1),
+                           ("allowed_failures", allowed_failures, 0)):
+            if not isinstance(v, int) or isinstance(v, bool) or v < lo:
+                raise ValueError(f"config key 'hydra.launcher.{key}': {v!r}, expected an integer >= {lo}")
         self.address = address
         self.n_workers = n_workers
         self.threads_per_worker = threads_per_worker
         self.memory_limit = memory_limit
+        self.allowed_failures = allowed_failures
         self.config: DictConfig | None = None
         self.task_function: TaskFunction | None = None
         self.hydra_context: HydraContext | None = None
@@ -274,7 +281,7 @@ class DaskLauncher(Launcher):
         if jobs:
             with Engine(backend="dask", address=self.address, n_workers=self.n_workers,
                            threads_per_worker=self.threads_per_worker, memory_limit=self.memory_limit,
-                           progress=False) as eng:
+                           progress=False, allowed_failures=self.allowed_failures) as eng:
                 out.update(_run_all(eng.client_, jobs, str(self.config.hydra.job.name)))
         return [out[initial_job_idx + i] for i in range(len(job_overrides))]
 

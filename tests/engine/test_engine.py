@@ -1,6 +1,7 @@
 """The engine (copacc.engine): every task gives a value or its error, on a local Dask cluster as in
-this process; a dead worker fails its task, not the job; keyed results are computed once, a torn
-result file is recomputed, a failure is recorded and retried on the next run."""
+this process; a dead worker fails its task, not the job, attempted once unless allowed_failures asks for
+re-runs; keyed results are computed once, a torn result file is recomputed, a failure is recorded and
+retried on the next run."""
 
 from __future__ import annotations
 
@@ -17,10 +18,19 @@ def _square_or_fail(x: int) -> int:
     return x * x
 
 
-def _die_on(x: int) -> int:
+def _die_on(item: tuple[int, str]) -> int:
+    """Task ``(x, attempts file)``: x = 2 writes a line to the file, then kills its worker process (as an
+    OOM kill does); the others return x + 100."""
+    x, attempts = item
     if x == 2:
-        os._exit(13)                 # the worker process dies, as on an OOM kill
+        with open(attempts, "a") as fh:
+            fh.write(f"{os.getpid()}\n")
+        os._exit(13)
     return x + 100
+
+
+def _attempts(path) -> list[str]:
+    return path.read_text().split() if path.exists() else []
 
 
 _CALLS: list[int] = []
@@ -54,11 +64,31 @@ def test_local_dask_cluster_gives_the_serial_results() -> None:
 
 
 @pytest.mark.slow   # a local Dask cluster
-def test_a_dead_worker_fails_its_task_and_the_others_finish() -> None:
+def test_a_dead_worker_fails_its_task_and_the_others_finish(tmp_path) -> None:
+    """The task that kills its worker is attempted once (engine.allowed_failures: 0, the default): Dask's
+    own default (3 re-runs on other workers) would have written four lines."""
+    attempts = tmp_path / "attempts.txt"
     with Engine(backend="dask", n_workers=2, progress=False) as eng:
-        out = eng.map(_die_on, [0, 1, 2, 3])
+        out = eng.map(_die_on, [(x, str(attempts)) for x in range(4)])
     assert [o.value for o in out if o.ok] == [100, 101, 103]
     assert not out[2].ok and "KilledWorker" in out[2].error
+    assert len(_attempts(attempts)) == 1
+
+
+@pytest.mark.slow   # a local Dask cluster
+def test_allowed_failures_re_runs_a_task_whose_worker_died_on_another_worker(tmp_path, caplog) -> None:
+    """allowed_failures=1: attempted 1 + 1 times, in two worker processes, then KilledWorker; a client of a
+    scheduler started with another value is told so."""
+    attempts = tmp_path / "attempts.txt"
+    with Engine(backend="dask", n_workers=2, progress=False, allowed_failures=1) as eng:
+        out = eng.map(_die_on, [(2, str(attempts)), (5, str(attempts))])
+        with caplog.at_level("WARNING", logger="copacc.engine"), \
+                Engine(backend="dask", address=eng.cluster_.scheduler_address, progress=False):
+            pass
+    assert [o.ok for o in out] == [False, True] and "KilledWorker" in out[0].error and out[1].value == 105
+    pids = _attempts(attempts)
+    assert len(pids) == 2 and len(set(pids)) == 2
+    assert "re-runs a task whose worker died 1 time(s)" in caplog.text and "allowed_failures=0" in caplog.text
 
 
 def test_engine_config_errors_name_the_key() -> None:
@@ -66,6 +96,8 @@ def test_engine_config_errors_name_the_key() -> None:
         Engine(backend="ray").__enter__()
     with pytest.raises(ValueError, match="engine.n_workers"):
         Engine(n_workers=0).__enter__()
+    with pytest.raises(ValueError, match="'engine.allowed_failures': -1, expected an integer >= 0"):
+        Engine(allowed_failures=-1).__enter__()
     with Engine(backend="serial", progress=False) as eng, pytest.raises(ValueError, match="unique keys"):
         eng.map(_square_or_fail, [1, 2], keys=["a", "a"])
 

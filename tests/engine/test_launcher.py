@@ -1,6 +1,6 @@
 """`hydra/launcher=dask`: every job of a sweep on a Dask cluster, one JobReturn per job in order — a task
 that raised FAILED with its error (and the worker's traceback), a job whose worker died FAILED with the
-KilledWorker — the cluster closed at the end; copacc's sweep through it: one parent, every job a child run."""
+KilledWorker after one attempt (hydra.launcher.allowed_failures) — the cluster closed at the end; copacc's sweep through it: one parent, every job a child run."""
 
 from __future__ import annotations
 
@@ -25,12 +25,14 @@ APP_CONFIG = "x: 0\nhydra:\n  searchpath: [pkg://copacc.conf]\n"
 
 
 def _task(cfg: DictConfig) -> dict:
-    """The tiny app's job: x=2 raises, x=3 kills its worker process, x=6 returns what cannot be pickled,
-    the others report where they ran."""
+    """The tiny app's job: x=2 raises, x=3 kills its worker process (after a line in ``<sweep dir>/attempts.txt``),
+    x=6 returns what cannot be pickled, the others report where they ran."""
     t0 = time.time()
     if cfg.x == 2:
         raise ValueError("x = 2 is refused")
     if cfg.x == 3:
+        with open(Path(HydraConfig.get().sweep.dir) / "attempts.txt", "a") as fh:
+            fh.write(f"{os.getpid()}\n")
         os._exit(7)
     if cfg.x == 6:
         return threading.Lock()
@@ -70,12 +72,11 @@ def _children() -> list:
 
 @pytest.mark.slow   # a local Dask cluster
 def test_every_job_comes_back_in_order_failed_ones_with_their_error(tmp_path, monkeypatch) -> None:
-    import dask
     before = {p.pid for p in _children()}
     jobs = [[f"x={x}"] for x in (1, 2, 3, 4, 5, 6)]
-    # a dead worker fails its job at once; 2 threads per worker process, yet one job at a time in each
-    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):
-        launcher, rets = _launch(tmp_path, jobs, "hydra.launcher.threads_per_worker=2")
+    # a dead worker fails its job at once (hydra.launcher.allowed_failures: 0, the default: Dask's own
+    # default would re-run it on 3 more workers); 2 threads per worker process, yet one job at a time in each
+    launcher, rets = _launch(tmp_path, jobs, "hydra.launcher.threads_per_worker=2")
     assert type(launcher).__module__ == "hydra_plugins.copacc_dask_launcher.dask_launcher"
     assert [r.status for r in rets] == [JobStatus.COMPLETED, JobStatus.FAILED, JobStatus.FAILED,
                                         JobStatus.COMPLETED, JobStatus.COMPLETED, JobStatus.FAILED]
@@ -97,6 +98,7 @@ def test_every_job_comes_back_in_order_failed_ones_with_their_error(tmp_path, mo
         _ = rets[1].return_value                              # what Hydra's sweeper does with it
     lost = rets[2]._return_value                               # the worker died: the job is not lost
     assert isinstance(lost, JobLostError) and "job #2 (x=3)" in str(lost) and "KilledWorker" in str(lost)
+    assert len((tmp_path / "sweep" / "attempts.txt").read_text().split()) == 1    # attempted once
     unsent = rets[5]._return_value                             # ran, but its value cannot come back
     assert isinstance(unsent, JobLostError) and "cannot be sent back" in str(unsent) and "lock" in str(unsent)
     assert (tmp_path / "sweep" / "4" / ".hydra" / "overrides.yaml").read_text().strip() == "- x=5"
@@ -120,6 +122,24 @@ def test_the_launcher_rejects_a_bad_worker_count() -> None:
         DaskLauncher(n_workers=0)
     with pytest.raises(ValueError, match="'hydra.launcher.threads_per_worker': True"):
         DaskLauncher(threads_per_worker=True)
+    with pytest.raises(ValueError, match="'hydra.launcher.allowed_failures': -1, expected an integer >= 0"):
+        DaskLauncher(allowed_failures=-1)
+
+
+@pytest.mark.parametrize(("overrides", "expected"), [((), 0), (("hydra.launcher.allowed_failures=2",), 2)])
+def test_the_launchers_allowed_failures_reaches_the_cluster(tmp_path, monkeypatch, overrides, expected) -> None:
+    """The engine the launcher starts gets hydra.launcher.allowed_failures (0 by default: a job whose worker
+    died is attempted once); the cluster itself is not started here."""
+    from copacc.engine import engine
+    seen: list[int] = []
+
+    def no_cluster(self):
+        seen.append(self.allowed_failures)
+        raise RuntimeError("no cluster in this test")
+    monkeypatch.setattr(engine.Engine, "__enter__", no_cluster)
+    with pytest.raises(RuntimeError, match="no cluster in this test"):
+        _launch(tmp_path, [["x=1"]], *overrides)
+    assert seen == [expected]
 
 
 @pytest.mark.slow   # a local Dask cluster

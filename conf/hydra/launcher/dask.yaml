@@ -6,3 +6,4 @@ address: null            # tcp://host:8786: an existing cluster (`dask scheduler
 n_workers: 2             # local cluster: worker processes, i.e. jobs at once
 threads_per_worker: 1    # one thread each: the jobs' BLAS and torch do not oversubscribe the cores
 memory_limit: auto       # per local worker (Dask's syntax); a worker over it is restarted, its job FAILED
+allowed_failures: 0      # re-runs of a job whose worker process died (0: it comes back FAILED at once)
