@@ -8,7 +8,8 @@ before its run started gets a FAILED child all the same; a dead worker's trial's
 KILLED. The parent logs ``best/<metric>`` and ``trial/<metric>`` per trial number, the trials
 table (``tables/optuna_trials.csv``) and the best experiment file (``best/<study>.yaml``). Its id
 is kept in the study's user attributes (``mlflow_parent_runs``: tracking URI -> run id), so a
-resumed search reopens the same parent.
+resumed search reopens the same parent, and workers that start at once — on one machine or many —
+share one: it is found or created under a lock of the study's storage (:meth:`StudyRecord.open_parent`).
 
 MLflow is reached only through :mod:`copacc.tracking` (imported on first use: MLflow is slow to import).
 """
@@ -20,22 +21,25 @@ import logging
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
-from copacc.locks import file_lock
 from copacc.search.config import SearchSettings
+from copacc.search.dblock import database_lock
 from copacc.search.space import NODE
 from copacc.search.storage import safe_url, trial_counts
 
-__all__ = ["CHOICE_GROUPS", "StudyRecord"]
+__all__ = ["CHOICE_GROUPS", "PARENT_LOCK", "StudyRecord"]
 
 _log = logging.getLogger("copacc.search")
 
 #: the config groups whose choices are tagged on each trial's run (``choice.<group>``).
 CHOICE_GROUPS = ("model", "experiment", "protocol")
+#: the storage lock under which a worker finds or creates the study's parent run (:meth:`StudyRecord.open_parent`)
+PARENT_LOCK = "copacc.search.parent:{study}"
 
 
 class StudyRecord:
@@ -61,58 +65,100 @@ class StudyRecord:
 
     # -- the parent run ----------------------------------------------------------------------
     def open_parent(self, study: optuna.Study) -> str:
-        """Create the study's MLflow parent run, or reopen the one recorded in the study."""
+        """Create the study's MLflow parent run, or reopen the one recorded in the study.
+
+        One parent run per study and tracking URI, however many workers start at once on however many
+        machines. A worker reopens the run recorded in the study's ``mlflow_parent_runs`` for its
+        tracking URI; if there is none (or it cannot be reopened), it takes the storage's lock
+        :data:`PARENT_LOCK` (:func:`~copacc.search.dblock.database_lock`: a PostgreSQL advisory lock that
+        workers on every machine share; a file lock beside an SQLite study), looks again, and only if
+        the run is still missing creates it and records it in the study before releasing the lock. The
+        first worker creates the parent; every other one finds it recorded.
+        """
         from copacc import tracking
         s = self.s
         tracking.setup(s.experiment)
-        with file_lock(tracking.store_dir() / ".copacc-search.lock"):
-            runs = dict(study.user_attrs.get("mlflow_parent_runs") or {})
-            run_id = runs.get(s.tracking_uri)
-            if run_id is not None:
-                try:
-                    tracking.reopen_run(run_id)
-                    _log.info("reusing the study's MLflow parent run %s", run_id)
-                except Exception as err:  # noqa: BLE001 - deleted or unreadable: start a new parent
-                    _log.warning("the study's MLflow parent run %s cannot be reopened (%s); creating a new one",
-                                 run_id, err)
-                    run_id = None
-            if run_id is None:
-                run_id = tracking.create_run(s.experiment, run_name=f"search {s.study_name}", tags={
-                    "search": "optuna", "optuna_study": s.study_name, "hparams_search": s.space_name,
-                    "optuna_storage": safe_url(s.storage_url), "metric": s.metric,
-                    "direction": s.direction, "base_overrides": " ".join(s.base_overrides)})
-                tracking.log_params({NODE: {k: v for k, v in s.hs.items() if k != "params"},
-                                     "params": {p.name: {k: v for k, v in s.hs["params"][p.key].items()}
-                                                for p in s.specs}}, run_id=run_id)
-                hydra_dir = s.run_dir / ".hydra"
-                if hydra_dir.is_dir():
-                    tracking.log_dir(hydra_dir, ".hydra", run_id=run_id)   # the search command's config
-                runs[s.tracking_uri] = run_id
-                study.set_user_attr("mlflow_parent_runs", runs)
-                _log.info("MLflow parent run %s (experiment %s)", run_id, s.experiment)
+        run_id = self._reopen_recorded(tracking, study, quiet=True)
+        if run_id is None:
+            with self.parent_lock():
+                run_id = self._reopen_recorded(tracking, study, quiet=False)
+                if run_id is None:
+                    run_id = self._create_parent(tracking)
+                    runs = dict(study.user_attrs.get("mlflow_parent_runs") or {})
+                    runs[s.tracking_uri] = run_id
+                    study.set_user_attr("mlflow_parent_runs", runs)   # committed before the lock is released
+                    _log.info("MLflow parent run %s (experiment %s)", run_id, s.experiment)
         tracking.set_tags({"n_trials": s.n_trials}, run_id=run_id)
         self.parent_run_id = run_id
         return run_id
+
+    def _reopen_recorded(self, tracking: ModuleType, study: optuna.Study, quiet: bool) -> str | None:
+        """The parent run the study records for this tracking URI, reopened through ``tracking``
+        (:mod:`copacc.tracking`); None if there is none or it cannot be reopened (deleted: a warning
+        unless ``quiet``)."""
+        run_id = (study.user_attrs.get("mlflow_parent_runs") or {}).get(self.s.tracking_uri)
+        if run_id is None:
+            return None
+        try:
+            tracking.reopen_run(run_id)
+        except Exception as err:  # noqa: BLE001 - deleted or unreadable: a new parent is created
+            if not quiet:
+                _log.warning("the study's MLflow parent run %s cannot be reopened (%s); creating a new one",
+                             run_id, err)
+            return None
+        _log.info("reusing the study's MLflow parent run %s", run_id)
+        return run_id
+
+    def _create_parent(self, tracking: ModuleType) -> str:
+        """A new parent run (through ``tracking``, :mod:`copacc.tracking`) with the search's tags, params
+        and the search command's Hydra config."""
+        s = self.s
+        # n_trials is set again by every worker that reopens the parent: created here, so that those are
+        # updates of an existing tag (two workers inserting a tag at once collide, see parent_lock)
+        run_id = tracking.create_run(s.experiment, run_name=f"search {s.study_name}", tags={
+            "search": "optuna", "optuna_study": s.study_name, "hparams_search": s.space_name,
+            "optuna_storage": safe_url(s.storage_url), "metric": s.metric, "n_trials": s.n_trials,
+            "direction": s.direction, "base_overrides": " ".join(s.base_overrides)})
+        tracking.log_params({NODE: {k: v for k, v in s.hs.items() if k != "params"},
+                             "params": {p.name: {k: v for k, v in s.hs["params"][p.key].items()}
+                                        for p in s.specs}}, run_id=run_id)
+        hydra_dir = s.run_dir / ".hydra"
+        if hydra_dir.is_dir():
+            tracking.log_dir(hydra_dir, ".hydra", run_id=run_id)   # the search command's config
+        return run_id
+
+    def parent_lock(self) -> contextlib.AbstractContextManager:
+        """The study's lock :data:`PARENT_LOCK`, held while this worker writes to the shared parent run.
+
+        Every worker of a study logs its trials' progress to the shared parent run and ends it with its
+        own summary, often at the same instant (the last trials end together). MLflow's SQL store sets a
+        tag by reading, then inserting it, so two workers setting a tag the parent does not have yet
+        collide (``UniqueViolation`` on ``tag_pk``, through a tracking server too), and two uploads of one
+        artifact path interleave: the workers take turns.
+        """
+        return database_lock(self.s.storage_url, PARENT_LOCK.format(study=self.s.study_name))
 
     def log_trials_table(self, study: optuna.Study) -> None:
         """Log the study's trials table to the parent (``tables/optuna_trials.csv``); errors are logged."""
         from copacc import tracking
         try:
-            tracking.log_table(study.trials_dataframe(), "optuna_trials", run_id=self.parent_run_id)
+            with self.parent_lock():
+                tracking.log_table(study.trials_dataframe(), "optuna_trials", run_id=self.parent_run_id)
         except Exception:  # noqa: BLE001
             _log.exception("could not log the trials table")
 
     def log_best_file(self, path: Path) -> None:
         """Log the best experiment file to the parent, as ``best/<file name>``."""
         from copacc import tracking
-        with tempfile.TemporaryDirectory() as tmp:
+        with tempfile.TemporaryDirectory() as tmp, self.parent_lock():
             (Path(tmp) / path.name).write_text(path.read_text())
             tracking.log_dir(Path(tmp), "best", run_id=self.parent_run_id)
 
     def end_parent(self, status: str, tags: Mapping[str, Any]) -> None:
-        """End the parent run with ``status`` and the summary ``tags``."""
+        """End the parent run with ``status`` and the summary ``tags`` (under :meth:`parent_lock`)."""
         from copacc import tracking
-        tracking.end_run(self.parent_run_id, status, tags=tags)
+        with self.parent_lock():
+            tracking.end_run(self.parent_run_id, status, tags=tags)
 
     def record_interrupt(self, study: optuna.Study) -> None:
         """After Ctrl-C or SIGTERM: tag the failed trials' runs, end the parent KILLED (errors ignored)."""
@@ -197,5 +243,6 @@ class StudyRecord:
             best_txt = f"best {best.value:.4g} (trial {best.number})"
         except ValueError:
             best_txt = "no complete trial yet"
-        tracking.log_metrics(m, step=ft.number, run_id=self.parent_run_id)
+        with self.parent_lock():          # the shared parent: one writer at a time
+            tracking.log_metrics(m, step=ft.number, run_id=self.parent_run_id)
         return c, best_txt

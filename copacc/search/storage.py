@@ -2,7 +2,9 @@
 
 The study lives in an RDB storage (default ``sqlite:///<mlruns store>/optuna.db``,
 :func:`default_storage_url`; any RDB URL in ``hparams_search.storage``), so an interrupted search
-resumes and several workers share it.
+resumes and several workers share it — also workers that start at the same instant on a new
+database, on one machine or many: :func:`create_study` has the first create the tables under a lock
+of the database (:mod:`copacc.search.dblock`) while the others wait.
 
 A trial left RUNNING by a dead process (SIGKILL, OOM, lost node) is found by Optuna's heartbeat:
 every running trial's worker writes a heartbeat every ``heartbeat_interval`` s, and a RUNNING trial
@@ -21,24 +23,24 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import inspect
 import logging
+import random
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from copacc.locks import file_lock
+from copacc.search.dblock import database_lock, sqlite_path
 from copacc.search.space import NODE, SearchConfigError
 
 __all__ = [
-    "FINISHED", "default_storage_url", "safe_url", "file_lock", "StaleTrialCallback", "make_storage",
-    "create_study", "check_study", "fail_running_trials", "trial_counts",
+    "FINISHED", "OPEN_LOCK", "OPEN_ATTEMPTS", "default_storage_url", "safe_url", "file_lock", "StaleTrialCallback",
+    "make_storage", "is_collision", "schema_ready", "create_study", "check_study", "fail_running_trials", "trial_counts",
 ]
 
 _log = logging.getLogger("copacc.search")
@@ -92,30 +94,116 @@ class StaleTrialCallback:
 
 def make_storage(url: str, heartbeat_interval: int, grace_period: int,
                  max_retry: int | None) -> tuple[optuna.storages.BaseStorage, StaleTrialCallback]:
-    """An RDB storage with heartbeats; stale trials are failed, re-queued and passed to the callback."""
+    """An RDB storage with heartbeats; stale trials are failed, re-queued and passed to the callback.
+
+    Its construction is the first connection: it creates the tables of a new database (see
+    :func:`create_study`, which serialises it).
+    """
     from optuna.storages import RDBStorage
     retry_cls = getattr(optuna.storages, "RetryHeartbeatStaleTrialCallback", None) \
         or optuna.storages.RetryFailedTrialCallback   # Optuna < 4.9
     cb_kw = ("heartbeat_stale_trial_callback" if "heartbeat_stale_trial_callback"
              in inspect.signature(RDBStorage).parameters else "failed_trial_callback")
-    callback = StaleTrialCallback(retry_cls(max_retry=max_retry))
     engine_kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+        callback = StaleTrialCallback(retry_cls(max_retry=max_retry))
         storage = RDBStorage(url, engine_kwargs=engine_kwargs, heartbeat_interval=int(heartbeat_interval),
                              grace_period=int(grace_period), **{cb_kw: callback})
     return storage, callback
+
+
+#: the SQLSTATEs of a concurrent creation: duplicate_table, duplicate_object, unique_violation
+_DUPLICATE_SQLSTATES = ("42P07", "42710", "23505")
+#: the words of a concurrent creation in a driver's message (SQLite, MySQL, PostgreSQL)
+_DUPLICATE_WORDS = ("already exists", "duplicate key", "duplicate entry", "unique constraint")
+
+
+def is_collision(err: BaseException) -> bool:
+    """Whether ``err`` is another process creating the same schema, row or study at the same time.
+
+    ``OperationalError`` (SQLite's "database is locked", a dropped connection) and ``IntegrityError``
+    always are; a ``ProgrammingError`` is when the database says the object already exists
+    (PostgreSQL's ``DuplicateTable`` / ``DuplicateObject``: the loser of two ``CREATE TABLE``); Optuna's
+    ``StorageInternalError`` is when its cause is.
+
+    Examples
+    --------
+    >>> import sqlalchemy.exc
+    >>> is_collision(sqlalchemy.exc.ProgrammingError("CREATE TABLE studies", {}, Exception('relation "studies" already exists')))
+    True
+    >>> is_collision(sqlalchemy.exc.ProgrammingError("CREATE TABLE studies", {}, Exception("permission denied")))
+    False
+    """
+    import sqlalchemy.exc
+    if isinstance(err, optuna.exceptions.StorageInternalError):
+        return err.__cause__ is not None and is_collision(err.__cause__)
+    if isinstance(err, (sqlalchemy.exc.OperationalError, sqlalchemy.exc.IntegrityError)):
+        return True
+    if isinstance(err, sqlalchemy.exc.ProgrammingError):
+        orig = err.orig
+        state = getattr(orig, "pgcode", None) or getattr(orig, "sqlstate", None)
+        return state in _DUPLICATE_SQLSTATES or any(w in str(orig).lower() for w in _DUPLICATE_WORDS)
+    return False
+
+
+#: the name of the lock under which the first worker creates the storage's tables
+#: (:func:`copacc.search.dblock.database_lock`)
+OPEN_LOCK = "copacc.optuna.open"
+#: attempts of :func:`create_study` when it collides with a process that does not take the lock
+OPEN_ATTEMPTS = 6
+
+
+def schema_ready(url: str) -> bool:
+    """Whether the Optuna tables at ``url`` are complete: their last step, the schema's version stamp
+    (Alembic's ``alembic_version`` row, written after the tables and the version row), is committed.
+
+    Opening a storage whose schema is complete only reads it, so workers may do it at once.
+    """
+    import sqlalchemy
+    from sqlalchemy.pool import NullPool
+    engine = sqlalchemy.create_engine(url, poolclass=NullPool)
+    try:
+        with engine.connect() as conn:
+            return bool(conn.execute(sqlalchemy.text("SELECT count(*) FROM alembic_version")).scalar())
+    except sqlalchemy.exc.SQLAlchemyError:       # no such table (a new database), or not reachable yet
+        return False
+    finally:
+        engine.dispose()
+
+
+def _open_storage(url: str, heartbeat_interval: int, grace_period: int,
+                  max_retry: int | None) -> tuple[optuna.storages.BaseStorage, StaleTrialCallback]:
+    """:func:`make_storage`; a database without the complete schema is opened under :data:`OPEN_LOCK`.
+
+    Double-checked: a worker that waited for the lock finds the schema made by the one before and
+    opens the storage after releasing the lock, so the workers of a new study wait for one creation,
+    not for each other's openings.
+    """
+    if not schema_ready(url):
+        with database_lock(url, OPEN_LOCK):
+            if not schema_ready(url):
+                _log.info("creating the Optuna tables in %s", safe_url(url))
+                return make_storage(url, heartbeat_interval, grace_period, max_retry)
+    return make_storage(url, heartbeat_interval, grace_period, max_retry)
 
 
 def create_study(url: str, study_name: str, direction: str, *,
                  sampler: Callable[[], optuna.samplers.BaseSampler],
                  pruner: Callable[[], optuna.pruners.BasePruner], heartbeat_interval: int, grace_period: int,
                  max_retry: int | None) -> tuple[optuna.Study, StaleTrialCallback]:
-    """Open the storage and create or load the study, safe when several workers start at once.
+    """Open the storage and create or load the study, safe when any number of workers start at once.
 
-    The first connection to a new database creates its tables (and stamps the schema version);
-    concurrent first connections can collide. For SQLite the opening runs under a file lock
-    beside the database; for any storage a collision is retried.
+    The first connection to a new database creates its tables (and stamps the schema version), and
+    concurrent first connections collide (on PostgreSQL the loser gets ``DuplicateTable`` or
+    ``UniqueViolation``). So a worker that finds the schema incomplete (:func:`schema_ready`) opens
+    the storage under :func:`~copacc.search.dblock.database_lock` — a PostgreSQL advisory lock that
+    workers on every machine share; a file lock beside an SQLite database — and one worker creates
+    the tables while the others wait. On a complete schema, opening only reads, and creating the
+    study is Optuna's own race-safe step (the study name is unique in the database: the loser of two
+    creations loads the winner's study, ``load_if_exists=True``). A collision that still happens
+    (:func:`is_collision`: with a program that does not take the lock) is retried, up to
+    :data:`OPEN_ATTEMPTS` times.
 
     Parameters
     ----------
@@ -131,26 +219,21 @@ def create_study(url: str, study_name: str, direction: str, *,
     -------
     (optuna.Study, StaleTrialCallback)
     """
-    import sqlalchemy.exc
-
-    lock_file: Path | None = None
-    if url.startswith("sqlite:///") and ":memory:" not in url:
-        db = Path(url[len("sqlite:///"):]).expanduser()
+    db = sqlite_path(url)
+    if db is not None:
         db.parent.mkdir(parents=True, exist_ok=True)
-        lock_file = db.with_name(db.name + ".lock")
-    for attempt in range(5):
+    for attempt in range(OPEN_ATTEMPTS):
         try:
-            with file_lock(lock_file) if lock_file else contextlib.nullcontext():
-                storage, stale = make_storage(url, heartbeat_interval, grace_period, max_retry)
-                study = optuna.create_study(study_name=study_name, storage=storage, sampler=sampler(),
-                                            pruner=pruner(), direction=direction, load_if_exists=True)
-                return study, stale
-        except (sqlalchemy.exc.OperationalError, sqlalchemy.exc.IntegrityError) as err:
-            if attempt == 4:
+            storage, stale = _open_storage(url, heartbeat_interval, grace_period, max_retry)
+            study = optuna.create_study(study_name=study_name, storage=storage, sampler=sampler(),
+                                        pruner=pruner(), direction=direction, load_if_exists=True)
+            return study, stale
+        except Exception as err:
+            if attempt == OPEN_ATTEMPTS - 1 or not is_collision(err):
                 raise
-            _log.warning("opening the study storage collided with another process (%s); retrying",
-                         type(err).__name__)
-            time.sleep(0.5 * (attempt + 1))
+            _log.warning("opening the study storage %s collided with another process (%s: %s); retrying",
+                         safe_url(url), type(err).__name__, (str(err).splitlines() or [''])[0][:200])
+            time.sleep(0.2 * (attempt + 1) * (1 + random.random()))    # jittered: the retries spread out
     raise AssertionError("unreachable")  # pragma: no cover
 
 

@@ -7,6 +7,7 @@ import logging
 import os
 import re
 import shlex
+from collections.abc import Iterator
 from pathlib import Path
 
 import mlflow
@@ -175,12 +176,63 @@ def _slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", name).strip("_") or "experiment"
 
 
+def _file_lock(path: Path):
+    from copacc.locks import file_lock
+    return file_lock(path)
+
+
 def _store_lock():
     """An inter-process lock on the store: serialises the first creation of the database tables
     (concurrent first connections of several sweep jobs would each run MLflow's schema migrations)
     and of experiments."""
-    from copacc.locks import file_lock
-    return file_lock(store_dir() / ".copacc-setup.lock")
+    return _file_lock(store_dir() / ".copacc-setup.lock")
+
+
+#: the database URIs this process opened already (their tables exist: no lock needed again)
+_OPENED: set[str] = set()
+#: the PostgreSQL advisory-lock key held while a process makes its first connection to a shared MLflow database
+_PG_OPEN_KEY = int.from_bytes(b"copaccML", "big", signed=True)
+
+
+@contextlib.contextmanager
+def _postgres_lock(uri: str, timeout_s: int = 600) -> Iterator[None]:
+    """``pg_advisory_lock`` on a connection of its own: every client of the database, on any machine,
+    waits for it; the server releases it when the connection ends (a killed holder never keeps it)."""
+    import sqlalchemy
+    from sqlalchemy.pool import NullPool
+    engine = sqlalchemy.create_engine(uri, poolclass=NullPool, isolation_level="AUTOCOMMIT")
+    try:
+        with engine.connect() as conn:
+            conn.execute(sqlalchemy.text("SELECT set_config('lock_timeout', :t, false)"), {"t": f"{timeout_s}s"})
+            conn.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": _PG_OPEN_KEY})
+            try:
+                yield
+            finally:
+                with contextlib.suppress(sqlalchemy.exc.SQLAlchemyError):
+                    conn.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:k)"), {"k": _PG_OPEN_KEY})
+    finally:
+        engine.dispose()
+
+
+def _first_connection_lock(uri: str):
+    """The lock around this process's first connection to a shared store ``uri`` (not the local store).
+
+    MLflow's SQL store creates the tables of a new database on its first connection, running its
+    schema migrations, and concurrent first connections collide (on PostgreSQL the losers fail with
+    ``UniqueViolation`` / ``DuplicateTable``): a PostgreSQL database is opened under an advisory lock,
+    a ``sqlite:///`` file under a file lock beside it. A tracking server (``http(s)://``) created its
+    tables when it started: nothing to lock.
+    """
+    scheme = uri.split("://", 1)[0].split("+", 1)[0].lower()
+    if uri in _OPENED or scheme not in ("postgresql", "sqlite"):
+        return contextlib.nullcontext()
+    if scheme == "postgresql":
+        return _postgres_lock(uri)
+    path = uri[len("sqlite:///"):].split("?", 1)[0]
+    if not uri.startswith("sqlite:///") or not path or ":memory:" in path:
+        return contextlib.nullcontext()
+    db = Path(path).expanduser()
+    return _file_lock(db.with_name(db.name + ".copacc-setup.lock"))
 
 
 def setup(experiment: str) -> str:
@@ -191,8 +243,10 @@ def setup(experiment: str) -> str:
     opening the store and creating the experiment run under an inter-process file lock, and an
     "already exists" error is answered by re-reading the experiment. The lock matters most for
     a new store: the first connection builds the database through MLflow's schema migrations
-    (2-5 s), and concurrent migrations of the same SQLite file crash. A deleted experiment of
-    that name is restored.
+    (2-5 s), and concurrent migrations of the same SQLite file crash. A shared database URI
+    (``postgresql://...``) is opened the first time in a process under a lock of the database,
+    which processes on every machine share (:func:`_first_connection_lock`); a tracking server
+    needs none. A deleted experiment of that name is restored.
 
     Parameters
     ----------
@@ -212,8 +266,9 @@ def setup(experiment: str) -> str:
     """
     uri = point_mlflow()
     local = is_default_store()
-    # a shared store serialises its own writers; the file lock guards the local SQLite file only
-    with _store_lock() if local else contextlib.nullcontext():
+    # a shared store serialises its own writers: the local store's file lock guards its creation and
+    # experiments; a shared database is locked for this process's first connection (its tables)
+    with _store_lock() if local else _first_connection_lock(uri):
         client = MlflowClient(uri)
         exp = client.get_experiment_by_name(experiment)
         if exp is None:
@@ -233,6 +288,7 @@ def setup(experiment: str) -> str:
             if exp.lifecycle_stage == "deleted":
                 _log.warning("experiment %r was deleted; restoring it", experiment)
                 client.restore_experiment(exp_id)
+    _OPENED.add(uri)
     mlflow.set_experiment(experiment_id=exp_id)
     return exp_id
 

@@ -248,6 +248,38 @@ def _cmd(tmp: Path, space: str, *extra: str, cache: Path) -> list[str]:
             "experiment_name=search-test", *SMALL, *extra]
 
 
+def test_a_collision_while_opening_the_storage_is_retried_and_another_error_is_not(tmp_path: Path, monkeypatch,
+                                                                                 caplog) -> None:
+    """Another program creating the same tables (PostgreSQL's DuplicateTable, a ProgrammingError) is retried;
+    a ProgrammingError that is not a collision (permission denied) is raised at the first attempt."""
+    import sqlalchemy.exc
+
+    from copacc.search import storage
+    real, calls = storage.make_storage, []
+
+    def flaky(why: str):
+        def make(*args, **kwargs):
+            calls.append(why)
+            if len(calls) == 1:
+                raise sqlalchemy.exc.ProgrammingError("CREATE TABLE studies", {}, Exception(why))
+            return real(*args, **kwargs)
+        return make
+
+    monkeypatch.setattr(storage.time, "sleep", lambda s: None)
+    url = f"sqlite:///{tmp_path / 'optuna.db'}"
+    opts = {"sampler": lambda: None, "pruner": lambda: None, "heartbeat_interval": 30, "grace_period": 120,
+            "max_retry": 0}
+    monkeypatch.setattr(storage, "make_storage", flaky('relation "studies" already exists'))
+    study, _ = storage.create_study(url, "s", "minimize", **opts)
+    assert study.study_name == "s" and len(calls) == 2
+    assert "collided with another process (ProgrammingError: " in caplog.text
+    calls.clear()
+    monkeypatch.setattr(storage, "make_storage", flaky("permission denied for schema public"))
+    with pytest.raises(sqlalchemy.exc.ProgrammingError, match="permission denied"):
+        storage.create_study(f"sqlite:///{tmp_path / 'other.db'}", "s", "minimize", **opts)
+    assert len(calls) == 1
+
+
 def _space(tmp: Path, name: str, text: str) -> None:
     d = tmp / "conf" / "hparams_search"
     d.mkdir(parents=True, exist_ok=True)

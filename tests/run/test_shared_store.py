@@ -10,7 +10,12 @@ Both are started by this module on loopback (:mod:`tests.pgserver`) and always s
   logged metric;
 * two ``python -m copacc.cli.search`` workers share one Optuna study in PostgreSQL: unique trial
   numbers 0..M-1, ``n_trials`` finished trials in the study (a study total), both workers ran
-  trials, one MLflow child run per trial on the server.
+  trials, one MLflow child run per trial on the server, one parent run though each worker has a local
+  store folder of its own (as on two machines);
+* simultaneous starts (issue 27): 8 workers forked from one driver process and released at the same
+  instant open a new study the way a search worker does, 10 times on new PostgreSQL databases, 10 times
+  on new SQLite files, once with a new MLflow database as the tracking URI: every worker starts, every
+  trial is in the study once, one parent run per search.
 
 The twin data set of the app tests is built in the background while the servers start. A last
 test opens a study with the bare ``postgresql://`` URL the docs show (SQLAlchemy 2.1 reads it as
@@ -414,10 +419,9 @@ def test_two_search_workers_share_one_postgresql_study(pg: PostgresCluster, serv
                 "model=ridge", *DATA]
 
     twin_data.result()
-    # one machine, two processes: one local store folder, whose file lock serialises the creation of the
-    # study's MLflow parent run. Workers on two machines (a folder each) create two parent runs: that lock
-    # is local (copacc.search.records.StudyRecord.open_parent)
-    envs = [_env(tmp / "mlruns") for _ in workers]
+    # a local store folder each, as on two machines: only the study's storage (its lock, taken by
+    # copacc.search.records.StudyRecord.open_parent) keeps them to one MLflow parent run
+    envs = [_env(tmp / f"mlruns-{w}") for w in workers]
     logs = [tmp / f"{w}.log" for w in workers]
     with _processes([cmd(w) for w in workers], envs, logs) as procs:
         deadline = time.monotonic() + 300
@@ -462,7 +466,8 @@ def test_two_search_workers_share_one_postgresql_study(pg: PostgresCluster, serv
         assert r.data.metrics[METRIC] == t.value
     ran = {int(r.data.tags["copacc.process"].split(":")[2]) for r in children}
     assert ran == pids, (ran, pids)
-    assert not (tmp / "mlruns" / "mlflow.db").exists() and not (tmp / "mlruns" / "optuna.db").exists()
+    for w in workers:
+        assert not (tmp / f"mlruns-{w}" / "mlflow.db").exists() and not (tmp / f"mlruns-{w}" / "optuna.db").exists()
 
 
 # --------------------------------------------------------------------------------------------
@@ -477,3 +482,245 @@ def test_the_documented_bare_postgresql_url_opens_a_study(pg: PostgresCluster) -
                             heartbeat_interval=30, grace_period=120, max_retry=0)
     study.optimize(lambda t: t.suggest_float("x", 0, 1), n_trials=2)
     assert [t.number for t in study.trials] == [0, 1]
+
+
+# --------------------------------------------------------------------------------------------
+# (d) N workers started at the same instant on a fresh study, again and again (issue 27)
+# --------------------------------------------------------------------------------------------
+#: workers started at once, and how many times (each time on a new database)
+N_STARTERS = 8
+N_STARTS = 10
+STRESS_STUDY = "stress"
+#: the stress workers' search: one trivial trial each (a number, no model)
+STRESS_NODE: dict[str, Any] = {
+    "study_name": STRESS_STUDY, "metric": "value", "direction": "minimize", "n_trials": N_STARTERS,
+    "heartbeat_interval": 30, "grace_period": 120, "max_retry": 0,
+    "params": {"model.alpha": {"type": "float", "low": 0.0, "high": 1.0}}}
+
+
+def _stress_worker(i: int, start: dict[str, str]) -> None:
+    """One worker of a start (a forked child): open the study and its parent run the way a search worker
+    does — :func:`copacc.search.storage.create_study`, ``check_study``, ``StudyRecord.open_parent`` —
+    then run one trivial trial (a number, no model, no run of its own: MLflow requests are what a start
+    costs here), which records the worker's pid and the parent run it got.
+    Every worker has a local store folder of its own, as on a machine of its own: nothing but the shared
+    stores (the study's database, the tracking store) can serialise them."""
+    import optuna
+
+    from copacc import tracking
+    from copacc.search import records, storage
+    from copacc.search.config import DEFAULTS, SearchSettings
+    from copacc.search.space import parse_space, sample_params
+
+    os.chdir(start["dir"])                    # relative paths (MLflow's default artifact root) land here
+    os.environ["COPACC_MLRUNS"] = str(Path(start["dir"]) / f"mlruns-{i}")
+    os.environ["MLFLOW_TRACKING_URI"] = start["tracking_uri"]
+    hs = {**DEFAULTS, **STRESS_NODE}
+    s = SearchSettings(hs=hs, specs=parse_space(hs["params"]), space_name=STRESS_STUDY, config_name="config",
+                       searchpath=[], base_overrides=[], run_dir=Path(start["dir"]) / f"run-{i}",
+                       experiment=start["experiment"], storage_url=start["storage"], tracking_uri=tracking.tracking_uri())
+    study, _ = storage.create_study(s.storage_url, s.study_name, s.direction,
+                                    sampler=lambda: optuna.samplers.RandomSampler(seed=i), pruner=lambda: None,
+                                    heartbeat_interval=hs["heartbeat_interval"], grace_period=hs["grace_period"],
+                                    max_retry=hs["max_retry"])
+    storage.check_study(study, url=s.storage_url, direction=s.direction, metric=s.metric, experiment=s.experiment,
+                        base_overrides=s.base_overrides, space_name=s.space_name)
+    record = records.StudyRecord(s)
+    record.open_parent(study)
+
+    def objective(trial: optuna.Trial) -> float:
+        trial.set_user_attr("worker", {"pid": os.getpid(), "parent_run_id": record.parent_run_id})
+        return sample_params(trial, s.specs)["model.alpha"]
+
+    study.optimize(objective, n_trials=1)
+
+
+def _fork_worker(i: int, start: dict[str, str], go: tuple[int, int], log: Path) -> int:
+    """Fork worker ``i``: it waits until the pipe ``go`` (read end, write end) is closed by the driver, runs
+    :func:`_stress_worker` and exits 0 (1 on an error, its traceback in ``log``). Returns the child's pid."""
+    pid = os.fork()
+    if pid:
+        return pid
+    code = 1
+    try:
+        os.close(go[1])                       # only the driver holds the write end: its close is the go
+        fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        sys.stdout = sys.stderr = open(fd, "w", buffering=1, closefd=False)
+        import logging
+        logging.basicConfig(level=logging.WARNING, stream=sys.stderr, force=True)
+        os.read(go[0], 1)                     # blocks until the driver closes the pipe: all start at once
+        _stress_worker(i, start)
+        code = 0
+    except BaseException:  # noqa: BLE001 - the child reports every failure through its log and exit status
+        import traceback
+        traceback.print_exc()
+    finally:
+        with contextlib.suppress(Exception):
+            sys.stdout.flush()
+        os._exit(code)
+
+
+def start_at_once(spec: str) -> None:
+    """The driver process (``python -c``): for each start of the JSON file ``spec``, fork ``N_STARTERS``
+    workers that wait at one barrier, release them at once, wait for them; print one JSON line per start.
+
+    The driver imports what a worker needs once (the workers inherit it) and never connects to a store
+    itself, so the workers share no connection or socket.
+    """
+    # imported once, here: the forked workers inherit the modules (else 8 workers import them at once on
+    # 2 cores, seconds each); an in-memory study loads Optuna's ORM and migration scripts; no store is touched
+    import gc
+    import importlib
+    import threading
+
+    import optuna
+    for name in ("copacc.tracking", "copacc.search.records", "copacc.search.storage", "copacc.search.config",
+                 "mlflow.store.tracking.rest_store", "mlflow.store.tracking.sqlalchemy_store",
+                 "mlflow.tracking.request_header.registry", "mlflow.utils.rest_utils", "psycopg2",
+                 "sqlalchemy.dialects.postgresql"):
+        importlib.import_module(name)
+    optuna.storages.RDBStorage("sqlite:///:memory:")
+    gc.freeze()            # the inherited objects are never collected in a worker (a full pass costs ~0.3 s each)
+    # a fork copies only this thread: another one holding a lock (logging, an import) would hang the workers
+    assert threading.active_count() == 1, threading.enumerate()
+    starts = json.loads(Path(spec).read_text())
+    for k, start in enumerate(starts):
+        folder = Path(start["dir"])
+        folder.mkdir(parents=True, exist_ok=True)
+        r, w = os.pipe()
+        t0 = time.monotonic()
+        pids = [_fork_worker(i, start, (r, w), folder / f"worker-{i}.log") for i in range(N_STARTERS)]
+        os.close(r)
+        os.close(w)                           # go
+        deadline = time.monotonic() + 300
+        codes: dict[int, int | None] = dict.fromkeys(pids)
+        while any(c is None for c in codes.values()):
+            for pid in [p for p, c in codes.items() if c is None]:
+                done, status = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    codes[pid] = os.waitstatus_to_exitcode(status)
+            if time.monotonic() > deadline:
+                for pid in [p for p, c in codes.items() if c is None]:
+                    os.kill(pid, 9)
+                    os.waitpid(pid, 0)
+                break
+            time.sleep(0.02)
+        print(json.dumps({"start": k, "pids": pids, "codes": [codes[p] for p in pids],
+                          "seconds": round(time.monotonic() - t0, 2)}), flush=True)
+
+
+def _run_starts(tmp: Path, starts: list[dict[str, str]]) -> list[dict[str, Any]]:
+    """Run the driver on ``starts``; its JSON line of each start."""
+    tmp.mkdir(parents=True, exist_ok=True)
+    (tmp / "starts.json").write_text(json.dumps(starts))
+    log = tmp / "driver.log"
+    code = "import sys; from tests.run.test_shared_store import start_at_once; start_at_once(sys.argv[1])"
+    # no MLflow telemetry: its thread in each worker pops an environment variable while requests iterates
+    # over os.environ (KeyError '_MLFLOW_TELEMETRY_SESSION_ID', an MLflow race unrelated to the stores)
+    env = _env(tmp / "mlruns", MLFLOW_DISABLE_TELEMETRY="true")
+    with _processes([[sys.executable, "-c", code, str(tmp / "starts.json")]], [env], [log]) as procs:
+        _wait_all(procs, [log], timeout=600)
+    out = [json.loads(line) for line in log.read_text().splitlines() if line.startswith('{"start"')]
+    assert len(out) == len(starts), log.read_text()[-3000:]
+    return out
+
+
+@pytest.fixture(scope="module")
+def simultaneous_starts(pg: PostgresCluster, server: MlflowServer, workdir: Path) -> dict[str, list[dict[str, Any]]]:
+    """Every start of the stress tests, run by one driver process (one import of everything): ``N_STARTS``
+    on a new PostgreSQL database each, ``N_STARTS`` on a new SQLite file each (both with the tracking
+    server), and one on a new PostgreSQL database with a new MLflow *database* as the tracking URI.
+
+    Returns
+    -------
+    dict
+        ``postgresql``, ``sqlite``, ``mlflow-database``: the starts, each with its ``result`` (the driver's
+        line: pids, exit codes, seconds), ``optuna_db`` and ``mlflow_db`` (the databases to read).
+    """
+    tmp = workdir / "starts"
+    kinds: dict[str, list[dict[str, Any]]] = {"postgresql": [], "sqlite": [], "mlflow-database": []}
+    for k in range(N_STARTS):
+        kinds["postgresql"].append({"storage": pg.create_database(f"stress_pg_{k}"), "optuna_db": f"stress_pg_{k}",
+                                    "tracking_uri": server.url, "mlflow_db": "mlflow"})
+        db = tmp / f"sqlite-{k}" / "optuna.db"
+        kinds["sqlite"].append({"storage": f"sqlite:///{db.as_posix()}", "optuna_db": str(db),
+                                "tracking_uri": server.url, "mlflow_db": "mlflow"})
+    kinds["mlflow-database"].append({"storage": pg.create_database("stress_pg_direct"), "optuna_db": "stress_pg_direct",
+                                     "tracking_uri": pg.create_database("stress_mlflow"), "mlflow_db": "stress_mlflow"})
+    starts = [st for sts in kinds.values() for st in sts]
+    for n, st in enumerate(starts):
+        st.update(experiment=f"stress-{n}", dir=str(tmp / f"start-{n}"))
+    for st, result in zip(starts, _run_starts(tmp, starts), strict=True):
+        st["result"] = result
+    return kinds
+
+
+def _check_starts(pg: PostgresCluster, starts: Sequence[dict[str, Any]]) -> None:
+    """Every worker of every start succeeded (else the first failure's log), and each start's records hold."""
+    import sqlite3
+    failed = [(st, i) for st in starts for i, c in enumerate(st["result"]["codes"]) if c != 0]
+    if failed:
+        st, i = failed[0]
+        pytest.fail(f"{len(failed)} of {len(starts) * N_STARTERS} workers failed (exit status, None: still running "
+                    f"after 300 s), e.g. worker {i} of {st['dir']}:\n"
+                    + (Path(st["dir"]) / f"worker-{i}.log").read_text()[-4000:], pytrace=False)
+    for st in starts:
+        if st["storage"].startswith("sqlite"):
+            def optuna_rows(sql: str, args: Sequence, path: str = st["optuna_db"]) -> list[tuple]:
+                with contextlib.closing(sqlite3.connect(path)) as conn:
+                    return list(conn.execute(sql, args))
+        else:
+            def optuna_rows(sql: str, args: Sequence, db: str = st["optuna_db"]) -> list[tuple]:
+                return pg.query(db, sql.replace("?", "%s"), args)
+        _check_start(st, st["result"]["pids"], optuna_rows,
+                     lambda sql, args, db=st["mlflow_db"]: pg.query(db, sql, args))
+
+
+def _check_start(start: dict[str, str], pids: Sequence[int], optuna_rows, mlflow_rows) -> None:
+    """One start's records: every trial once in the study (0..N-1, COMPLETE, one per worker); one parent
+    run in the experiment, recorded in the study, the one every worker got; no worker had to retry its
+    opening (the lock, not the retry, kept them apart)."""
+    trials = optuna_rows("SELECT t.number, t.state FROM trials t JOIN studies s ON s.study_id = t.study_id "
+                         "WHERE s.study_name = ? ORDER BY t.number", (STRESS_STUDY,))
+    assert trials == [(n, "COMPLETE") for n in range(N_STARTERS)], (start["dir"], trials)
+    workers = [json.loads(v) for (v,) in optuna_rows("SELECT value_json FROM trial_user_attributes "
+                                                     "WHERE key = 'worker'", ())]
+    assert sorted(w["pid"] for w in workers) == sorted(pids)                  # one trial per worker
+    attrs = dict(optuna_rows("SELECT key, value_json FROM study_user_attributes", ()))
+
+    exp = mlflow_rows("SELECT experiment_id FROM experiments WHERE name = %s", (start["experiment"],))
+    assert len(exp) == 1, exp
+    runs = mlflow_rows("SELECT r.run_uuid, r.status, t.value FROM runs r LEFT JOIN tags t ON t.run_uuid = r.run_uuid "
+                       "AND t.key = 'optuna_study' WHERE r.experiment_id = %s", (exp[0][0],))
+    assert len(runs) == 1, f"{len(runs)} parent runs: {runs}"
+    parent = runs[0][0]
+    assert runs == [(parent, "RUNNING", STRESS_STUDY)]
+    assert json.loads(attrs["mlflow_parent_runs"]) == {start["tracking_uri"]: parent}
+    assert {w["parent_run_id"] for w in workers} == {parent}
+    logs = "".join((Path(start["dir"]) / f"worker-{i}.log").read_text() for i in range(N_STARTERS))
+    assert "collided with another process" not in logs
+
+
+# Each of the three fails on the code before issue 27 (run once, its copacc/ in a scratch checkout of the
+# commit before): 11 of the 80 PostgreSQL workers died (5 of the 10 starts; DuplicateTable "studies",
+# DuplicateObject "studydirection", UniqueViolation "pg_type_typname_nsp_index"), the first SQLite start made
+# 2 parent runs (the lock was each worker's local store folder's), 7 of the 8 workers on the new MLflow
+# database died (UniqueViolation in MLflow's migrations).
+def test_workers_started_at_once_on_a_new_postgresql_study_share_it(pg: PostgresCluster, simultaneous_starts) -> None:
+    """8 workers at the same instant on a new PostgreSQL database, 10 times: every worker opens the study (no
+    ``DuplicateTable`` / ``UniqueViolation``), every trial is recorded once, one parent run per search, though
+    each worker has a local store folder of its own (as on 8 machines)."""
+    _check_starts(pg, simultaneous_starts["postgresql"])
+
+
+def test_workers_started_at_once_on_a_new_sqlite_study_share_it(pg: PostgresCluster, simultaneous_starts) -> None:
+    """The same with the study in a new SQLite file each time (one machine: a file lock beside the database)."""
+    _check_starts(pg, simultaneous_starts["sqlite"])
+
+
+def test_workers_started_at_once_on_a_new_mlflow_database_open_it(pg: PostgresCluster, simultaneous_starts) -> None:
+    """The same with a new MLflow *database* as the tracking URI (no server): every worker's first connection
+    would run MLflow's schema migrations at once; copacc.tracking.setup serialises them."""
+    _check_starts(pg, simultaneous_starts["mlflow-database"])
