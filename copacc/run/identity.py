@@ -47,6 +47,7 @@ __all__ = ["COSMETIC_KEYS", "config_id", "config_label", "run_key", "code_digest
 COSMETIC_KEYS: tuple[str, ...] = (
     "progress", "n_jobs", "experiment_name", "cache_dir", "out_dir", "eventset_out", "force", "reuse",
     "detect_out", "n_figures", "n_examples", "hparams_search", "hydra", "register", "sweep_id", "predict",
+    "engine",         # where and how tasks run (local cluster or serial, workers, retries), never what they compute
 )
 TAG_CONFIG_ID = "config_id"
 TAG_CONFIG_LABEL = "config_label"

@@ -9,7 +9,6 @@ The library behind the Hydra app :mod:`copacc.cli.search`
 :mod:`.sampler`         the per-trial seeded sampler (:class:`TrialSeededSampler`)
 :mod:`.pruning`         the pruning callback of the training loops (:class:`PruningReporter`)
 :mod:`.storage`         the persistent study: storage, heartbeats, stale trials, exclusive mode
-:mod:`.dblock`          the lock every process of one database shares (first connection, parent run)
 :mod:`.records`         the MLflow record: parent run per study, child run per trial
 :mod:`.best`            the best trial as an experiment file (:func:`best_experiment_yaml`)
 :mod:`.runner`          the trial loop and its stop conditions (:func:`run_search`)

@@ -28,9 +28,9 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from copacc.search.config import SearchSettings
-from copacc.search.dblock import database_lock
 from copacc.search.space import NODE
 from copacc.search.storage import safe_url, trial_counts
+from copacc.tracking.dblock import database_lock
 
 __all__ = ["CHOICE_GROUPS", "PARENT_LOCK", "StudyRecord"]
 
@@ -70,7 +70,7 @@ class StudyRecord:
         One parent run per study and tracking URI, however many workers start at once on however many
         machines. A worker reopens the run recorded in the study's ``mlflow_parent_runs`` for its
         tracking URI; if there is none (or it cannot be reopened), it takes the storage's lock
-        :data:`PARENT_LOCK` (:func:`~copacc.search.dblock.database_lock`: a PostgreSQL advisory lock that
+        :data:`PARENT_LOCK` (:func:`~copacc.tracking.dblock.database_lock`: a PostgreSQL advisory lock that
         workers on every machine share; a file lock beside an SQLite study), looks again, and only if
         the run is still missing creates it and records it in the study before releasing the lock. The
         first worker creates the parent; every other one finds it recorded.

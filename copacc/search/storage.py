@@ -4,7 +4,7 @@ The study lives in an RDB storage (default ``sqlite:///<mlruns store>/optuna.db`
 :func:`default_storage_url`; any RDB URL in ``hparams_search.storage``), so an interrupted search
 resumes and several workers share it — also workers that start at the same instant on a new
 database, on one machine or many: :func:`create_study` has the first create the tables under a lock
-of the database (:mod:`copacc.search.dblock`) while the others wait.
+of the database (:mod:`copacc.tracking.dblock`) while the others wait.
 
 A trial left RUNNING by a dead process (SIGKILL, OOM, lost node) is found by Optuna's heartbeat:
 every running trial's worker writes a heartbeat every ``heartbeat_interval`` s, and a RUNNING trial
@@ -35,8 +35,8 @@ import optuna
 from optuna.trial import FrozenTrial, TrialState
 
 from copacc.locks import file_lock
-from copacc.search.dblock import database_lock, sqlite_path
 from copacc.search.space import NODE, SearchConfigError
+from copacc.tracking.dblock import database_lock, sqlite_path
 
 __all__ = [
     "FINISHED", "OPEN_LOCK", "OPEN_ATTEMPTS", "default_storage_url", "safe_url", "file_lock", "StaleTrialCallback",
@@ -148,7 +148,7 @@ def is_collision(err: BaseException) -> bool:
 
 
 #: the name of the lock under which the first worker creates the storage's tables
-#: (:func:`copacc.search.dblock.database_lock`)
+#: (:func:`copacc.tracking.dblock.database_lock`)
 OPEN_LOCK = "copacc.optuna.open"
 #: attempts of :func:`create_study` when it collides with a process that does not take the lock
 OPEN_ATTEMPTS = 6
@@ -197,7 +197,7 @@ def create_study(url: str, study_name: str, direction: str, *,
     The first connection to a new database creates its tables (and stamps the schema version), and
     concurrent first connections collide (on PostgreSQL the loser gets ``DuplicateTable`` or
     ``UniqueViolation``). So a worker that finds the schema incomplete (:func:`schema_ready`) opens
-    the storage under :func:`~copacc.search.dblock.database_lock` — a PostgreSQL advisory lock that
+    the storage under :func:`~copacc.tracking.dblock.database_lock` — a PostgreSQL advisory lock that
     workers on every machine share; a file lock beside an SQLite database — and one worker creates
     the tables while the others wait. On a complete schema, opening only reads, and creating the
     study is Optuna's own race-safe step (the study name is unique in the database: the loser of two

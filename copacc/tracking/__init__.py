@@ -6,8 +6,10 @@ the store is, opening it, experiments), :mod:`~copacc.tracking.runs` (runs, para
 finding runs, datasets), :mod:`~copacc.tracking.artifacts` (files, figures, tables, downloads) and
 :mod:`~copacc.tracking.models` (the logged pyfunc model and its tamper check),
 :mod:`~copacc.tracking.registry` (the Model Registry, aliases, the exported ONNX model of a run),
-:mod:`~copacc.tracking.lifecycle` (signals, the process behind a run, runs whose process died) and
-:mod:`~copacc.tracking.secrets` (passwords masked before anything is written).
+:mod:`~copacc.tracking.lifecycle` (signals, the process behind a run, runs whose process died),
+:mod:`~copacc.tracking.secrets` (passwords masked before anything is written) and
+:mod:`~copacc.tracking.dblock` (the lock every process of one shared database takes: first
+connections, the search's parent run).
 
 Store layout
 ------------

@@ -7,7 +7,6 @@ import logging
 import os
 import re
 import shlex
-from collections.abc import Iterator
 from pathlib import Path
 
 import mlflow
@@ -190,28 +189,6 @@ def _store_lock():
 
 #: the database URIs this process opened already (their tables exist: no lock needed again)
 _OPENED: set[str] = set()
-#: the PostgreSQL advisory-lock key held while a process makes its first connection to a shared MLflow database
-_PG_OPEN_KEY = int.from_bytes(b"copaccML", "big", signed=True)
-
-
-@contextlib.contextmanager
-def _postgres_lock(uri: str, timeout_s: int = 600) -> Iterator[None]:
-    """``pg_advisory_lock`` on a connection of its own: every client of the database, on any machine,
-    waits for it; the server releases it when the connection ends (a killed holder never keeps it)."""
-    import sqlalchemy
-    from sqlalchemy.pool import NullPool
-    engine = sqlalchemy.create_engine(uri, poolclass=NullPool, isolation_level="AUTOCOMMIT")
-    try:
-        with engine.connect() as conn:
-            conn.execute(sqlalchemy.text("SELECT set_config('lock_timeout', :t, false)"), {"t": f"{timeout_s}s"})
-            conn.execute(sqlalchemy.text("SELECT pg_advisory_lock(:k)"), {"k": _PG_OPEN_KEY})
-            try:
-                yield
-            finally:
-                with contextlib.suppress(sqlalchemy.exc.SQLAlchemyError):
-                    conn.execute(sqlalchemy.text("SELECT pg_advisory_unlock(:k)"), {"k": _PG_OPEN_KEY})
-    finally:
-        engine.dispose()
 
 
 def _first_connection_lock(uri: str):
@@ -219,20 +196,16 @@ def _first_connection_lock(uri: str):
 
     MLflow's SQL store creates the tables of a new database on its first connection, running its
     schema migrations, and concurrent first connections collide (on PostgreSQL the losers fail with
-    ``UniqueViolation`` / ``DuplicateTable``): a PostgreSQL database is opened under an advisory lock,
-    a ``sqlite:///`` file under a file lock beside it. A tracking server (``http(s)://``) created its
-    tables when it started: nothing to lock.
+    ``UniqueViolation`` / ``DuplicateTable``): the first connection runs under
+    :func:`copacc.tracking.dblock.database_lock` — a PostgreSQL advisory lock every machine shares, a
+    file lock beside a ``sqlite:///`` file. A tracking server (``http(s)://``) created its tables when it
+    started: nothing to lock.
     """
+    from copacc.tracking.dblock import database_lock
     scheme = uri.split("://", 1)[0].split("+", 1)[0].lower()
     if uri in _OPENED or scheme not in ("postgresql", "sqlite"):
         return contextlib.nullcontext()
-    if scheme == "postgresql":
-        return _postgres_lock(uri)
-    path = uri[len("sqlite:///"):].split("?", 1)[0]
-    if not uri.startswith("sqlite:///") or not path or ":memory:" in path:
-        return contextlib.nullcontext()
-    db = Path(path).expanduser()
-    return _file_lock(db.with_name(db.name + ".copacc-setup.lock"))
+    return database_lock(uri, "copacc.mlflow.first-connection")
 
 
 def setup(experiment: str) -> str:

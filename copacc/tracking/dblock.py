@@ -42,7 +42,7 @@ from copacc.locks import file_lock
 
 __all__ = ["DEFAULT_TIMEOUT_S", "DatabaseLockTimeout", "database_lock", "lock_key", "sqlite_path"]
 
-_log = logging.getLogger("copacc.search")
+_log = logging.getLogger("copacc.tracking")
 
 #: seconds a process waits for :func:`database_lock` before it gives up (PostgreSQL).
 DEFAULT_TIMEOUT_S = 600.0
@@ -92,9 +92,9 @@ def _postgres_lock(url: str, name: str, timeout: float) -> Iterator[None]:
             except sqlalchemy.exc.OperationalError as err:
                 if "lock timeout" not in str(err).lower():
                     raise
-                from copacc.search.storage import safe_url
+                from copacc.tracking.secrets import mask_credentials
                 raise DatabaseLockTimeout(
-                    f"{safe_url(url)}: the lock {name!r} was held by another process for more than {timeout:.0f} s "
+                    f"{mask_credentials(url)}: the lock {name!r} was held by another process for more than {timeout:.0f} s "
                     "(a worker stuck while opening the store?); expected it within seconds") from err
             try:
                 yield
