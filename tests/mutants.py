@@ -50,7 +50,7 @@ MODULES: dict[str, list[str]] = {
     "copacc/evaluate/protocol.py": ["tests/evaluate/test_protocol_config.py", "tests/evaluate/test_protocol.py",
                                     "tests/evaluate/test_leakage.py",
                                     "tests/evaluate/test_zoo_protocol.py", "tests/evaluate/test_uncertainty_protocol.py"],
-    "copacc/data/build.py": ["tests/data/test_build_twin.py", "tests/data/test_build_bad_input.py",
+    "copacc/data/build.py": ["tests/data/test_build_rules.py", "tests/data/test_build_twin.py", "tests/data/test_build_bad_input.py",
                              "tests/data/test_bad_input_cases.py", "tests/data/test_build_resume.py"],
     "copacc/data/events.py": ["tests/data/test_events_rules.py", "tests/data/test_build_twin.py", "tests/data/test_bad_input_cases.py",
                               "tests/data/test_build_bad_input.py", "tests/data/test_features_profiles.py"],
