@@ -63,8 +63,13 @@ def _windows(n: int = 45, T: int = 60, n_classes: int = 3, seed: int = 0) -> tup
 
 # ------------------------------------------------------------------------------------------ configs
 
+#: configs whose first fit compiles numba kernels (sktime's MiniRocket: ~40 s a fresh process): slow tier
+_JIT_CONFIGS = {"minirocket"}
+
+
 @pytest.mark.filterwarnings("ignore::UserWarning")
-@pytest.mark.parametrize("path", CONFIGS, ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", [pytest.param(p, marks=pytest.mark.slow) if p.stem in _JIT_CONFIGS else p
+                                  for p in CONFIGS], ids=lambda p: p.stem)
 def test_every_config_instantiates_fits_and_predicts_three_clusters(path) -> None:
     cfg = OmegaConf.create({"seed": 3, "classifier": OmegaConf.load(path)})
     clf = instantiate(cfg.classifier)
@@ -139,6 +144,7 @@ def test_fill_window_gaps_known_answer() -> None:
     assert np.isnan(W).sum() == 10 and out.dtype == np.float64            # input untouched
 
 
+@pytest.mark.slow   # the first MiniRocket fit of a process compiles sktime's numba kernels (~40 s)
 def test_window_classifier_separates_shape_only_classes_despite_nan_gaps() -> None:
     W, y = _windows(n=60, n_classes=2, seed=1)
     tr, te = np.arange(40), np.arange(40, 60)
@@ -155,6 +161,7 @@ def test_window_classifier_separates_shape_only_classes_despite_nan_gaps() -> No
     assert not hasattr(ridge, "predict_proba")                            # RidgeClassifierCV: no probabilities
 
 
+@pytest.mark.slow   # a MiniRocket fit (numba)
 def test_window_classifier_is_seeded_clonable_and_picklable() -> None:
     W, y = _windows(n=30)
     a = WindowRocketClassifier(**FAST_ROCKET).fit(W, y)
@@ -181,7 +188,12 @@ def test_window_classifier_input_errors() -> None:
         WindowRocketClassifier(variant="hydra").fit(W, y)
     with pytest.raises(ValueError, match="n_kernels must be an integer >= 84"):
         WindowRocketClassifier(n_kernels=10).fit(W, y)
-    clf.fit(W, y)
+
+
+@pytest.mark.slow   # a MiniRocket fit (numba)
+def test_window_classifier_refuses_windows_of_another_shape() -> None:
+    W, y = _windows(n=30)
+    clf = WindowRocketClassifier(**FAST_ROCKET).fit(W, y)
     with pytest.raises(ValueError, match=r"\(C, T\) = \(8, 50\), but the classifier was fitted with \(8, 60\)"):
         clf.predict(W[:, :, :50])
     with pytest.raises(ValueError, match="2-D"):
