@@ -16,6 +16,7 @@ every mutant (``COPACC_TEST_FRESH_BUILD``), since a builder mutated in memory mu
     python -m tests.mutants                          # every module of MODULES; docs/mutants/*.json + summary
     python -m tests.mutants --modules copacc/data/features.py --jobs 2
     python -m tests.mutants --list                   # the mutants, without running them
+    python -m tests.mutants --survivors              # after new tests: only the stored survivors again
 
 The results: ``docs/mutants/<module>.json`` (every mutant with its outcome) and the kill rates printed
 and written to ``docs/mutants/summary.md``; docs/testing.md explains each survivor.
@@ -47,7 +48,7 @@ MODULES: dict[str, list[str]] = {
                                       "tests/evaluate/test_leaderboard.py", "tests/evaluate/test_fleet_stats.py"],
     "copacc/evaluate/splits.py": ["tests/evaluate/test_splits.py", "tests/evaluate/test_leakage.py",
                                   "tests/evaluate/test_protocol.py"],
-    "copacc/evaluate/protocol.py": ["tests/evaluate/test_protocol_config.py", "tests/evaluate/test_protocol.py",
+    "copacc/evaluate/protocol.py": ["tests/evaluate/test_protocol_rules.py", "tests/evaluate/test_protocol_config.py", "tests/evaluate/test_protocol.py",
                                     "tests/evaluate/test_leakage.py",
                                     "tests/evaluate/test_zoo_protocol.py", "tests/evaluate/test_uncertainty_protocol.py"],
     "copacc/data/build.py": ["tests/data/test_build_rules.py", "tests/data/test_build_twin.py", "tests/data/test_build_bad_input.py",
@@ -271,8 +272,23 @@ def _run(module: str, code: object | None, tests: list[str], limit_s: float, scr
     return "error", dt, f"pytest exit {r['rc']}"
 
 
-def run_module(module: str, jobs: int, scratch: Path, limit: int | None) -> list[Mutant]:
-    """Run every mutant of ``module`` (``jobs`` at a time) after a baseline run that must pass."""
+def _previous(module: str, out: Path, muts: list[Mutant]) -> dict[int, Mutant]:
+    """The stored outcomes of ``module``'s mutants (``out/<module>.json``) that are not survivors, when
+    they are of the same source (every mutant at the same place with the same change)."""
+    f = out / (Path(module).stem + ".json")
+    if not f.is_file():
+        raise FileNotFoundError(f"{f}: no stored run of {module} (run it once without --survivors)")
+    old = [Mutant(**m) for m in json.loads(f.read_text())]
+    same = [(m.line, m.col, m.what, m.source_line) for m in old] == [(m.line, m.col, m.what, m.source_line) for m in muts]
+    if not same:
+        raise ValueError(f"{f}: the stored mutants are of another version of {module}; run it whole")
+    return {m.index: m for m in old if m.outcome != "survived"}
+
+
+def run_module(module: str, jobs: int, scratch: Path, limit: int | None, keep: dict[int, Mutant] | None = None
+               ) -> list[Mutant]:
+    """Run every mutant of ``module`` (``jobs`` at a time) after a baseline run that must pass; the
+    mutants in ``keep`` (index -> stored result) are not run again."""
     tests = [module, *(t for t in MODULES[module] if (ROOT / t).is_file())]     # its doctests first
     base, t_base, _ = _run(module, None, tests, 3600, scratch, -1)
     if base != "survived":
@@ -284,7 +300,9 @@ def run_module(module: str, jobs: int, scratch: Path, limit: int | None) -> list
     path = str(ROOT / module)
     _log.info("%s: %d mutants, tests %s (baseline %.1f s)", module, len(muts), tests, t_base)
     running: dict[int, tuple[int, float]] = {}
-    pending = list(range(len(muts)))
+    pending = [i for i in range(len(muts)) if i not in (keep or {})]
+    for i, m in (keep or {}).items():
+        muts[i] = m
 
     def start(i: int) -> None:
         mutated = _Mutate(*hows[i]).visit(copy.deepcopy(tree))
@@ -319,6 +337,28 @@ def summary(results: dict[str, list[Mutant]]) -> str:
     return "\n".join(lines)
 
 
+#: the block of docs/testing.md that holds the kill rates (written by :func:`write_summary`)
+SUMMARY_BLOCK = ("<!-- mutants:summary -->", "<!-- /mutants:summary -->")
+
+
+def stored_results(out: Path) -> dict[str, list[Mutant]]:
+    """The stored results (``out/<module>.json``) of the modules of :data:`MODULES` that have one."""
+    return {mod: [Mutant(**m) for m in json.loads(f.read_text())] for mod in MODULES
+            if (f := out / (Path(mod).stem + ".json")).is_file()}
+
+
+def write_summary(out: Path, page: Path = ROOT / "docs" / "testing.md") -> str:
+    """Write the kill rates of every stored module to ``out/summary.md`` and into ``page``'s block."""
+    table = summary(stored_results(out))
+    (out / "summary.md").write_text(table + "\n")
+    if page.is_file():
+        text = page.read_text()
+        a, b = text.find(SUMMARY_BLOCK[0]), text.find(SUMMARY_BLOCK[1])
+        if a >= 0 and b > a:
+            page.write_text(text[:a + len(SUMMARY_BLOCK[0])] + "\n" + table + "\n" + text[b:])
+    return table
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--modules", nargs="*", default=list(MODULES))
@@ -326,6 +366,8 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=None, help="the first N mutants of each module only")
     ap.add_argument("--list", action="store_true", help="list the mutants, do not run them")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "mutants")
+    ap.add_argument("--survivors", action="store_true",
+                    help="run again only the mutants that survived in --out's stored results (after new tests)")
     args = ap.parse_args()
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     if args.list:
@@ -343,11 +385,10 @@ def main() -> None:
     results = {}
     with tempfile.TemporaryDirectory() as scratch:
         for mod in args.modules:
-            results[mod] = run_module(mod, args.jobs, Path(scratch), args.limit)
+            keep = _previous(mod, args.out, mutants_of(mod)[0]) if args.survivors else None
+            results[mod] = run_module(mod, args.jobs, Path(scratch), args.limit, keep)
             (args.out / (Path(mod).stem + ".json")).write_text(json.dumps([asdict(m) for m in results[mod]], indent=1))
-    table = summary(results)
-    (args.out / "summary.md").write_text(table + "\n")
-    print(table)
+    print(write_summary(args.out))
 
 
 if __name__ == "__main__":

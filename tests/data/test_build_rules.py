@@ -23,8 +23,9 @@ from copacc.data.ingest.sync import synchronise
 DUR = 40.0
 
 
-def _log(gap: tuple[float, float] | None = None, nan_accel_at: float | None = None, drop: tuple[str, ...] = ()) -> RawLog:
-    """A 100 Hz log of every required and window channel; ``gap``: no speed samples in (a, b) s."""
+def _log(gap: tuple[float, float] | None = None, nan_accel_at: float | None = None, drop: tuple[str, ...] = (),
+         gap_channel: str = "speed") -> RawLog:
+    """A 100 Hz log of every required and window channel; ``gap``: no ``gap_channel`` samples in (a, b) s."""
     t = np.arange(0.0, DUR + 1e-9, 0.01)
     sig = {"speed": 25.0 + 0.05 * t, "target_rel_speed": np.full(len(t), -1.0), "target_distance": 50.0 - 0.1 * t,
            "acc_state": np.full(len(t), 3.0), "acc_set_speed": np.full(len(t), 33.0), "speed_limit": np.full(len(t), 36.0),
@@ -36,7 +37,7 @@ def _log(gap: tuple[float, float] | None = None, nan_accel_at: float | None = No
     for ch, v in sig.items():
         if ch in drop:
             continue
-        keep = np.ones(len(t), bool) if gap is None or ch != "speed" else ~((t > gap[0]) & (t < gap[1]))
+        keep = np.ones(len(t), bool) if gap is None or ch != gap_channel else ~((t > gap[0]) & (t < gap[1]))
         out[ch] = (t[keep], v[keep])
     # accel_long: a NaN is no value (as a channel map's ``nan: absent`` says), not a missing sample to bridge
     return RawLog("constructed", out, {"nan_absent": ["target_distance", "target_rel_speed", "target_accel",
@@ -67,6 +68,9 @@ def test_a_gap_longer_than_half_a_second_skips_the_event_a_shorter_one_is_bridge
     assert len(rows) == 1 and not skipped
     rows, skipped = _events([(15.0, 25.0)], _log(gap=(20.0, 20.56)))
     assert not rows and "overlaps a data gap in speed" in skipped[0]["reason"]
+    # a window channel the features do not read is checked for gaps too (its window would be bridged)
+    rows, skipped = _events([(15.0, 25.0)], _log(gap=(12.0, 12.56), gap_channel="yaw_rate"))
+    assert not rows and "overlaps a data gap in yaw_rate" in skipped[0]["reason"]
 
 
 def test_durations_and_the_log_span_at_their_bounds() -> None:
@@ -86,6 +90,11 @@ def test_only_the_action_window_s_acceleration_must_be_finite() -> None:
     assert len(rows) == 1
     rows, skipped = _events([(15.0, 25.0)], _log(nan_accel_at=24.0))
     assert not rows and "non-finite longitudinal acceleration" in skipped[0]["reason"]
+    for at in (25.0, 24.98):                                   # the window's last grid point, and the one before
+        rows, skipped = _events([(15.0, 25.0)], _log(nan_accel_at=at))
+        assert not rows and "non-finite longitudinal acceleration" in skipped[0]["reason"], at
+    rows, _ = _events([(15.0, 25.0)], _log(nan_accel_at=25.02))       # the first grid point after it
+    assert len(rows) == 1
 
 
 def test_the_posted_limit_stands_in_for_a_missing_speed_limit_channel() -> None:
@@ -93,8 +102,10 @@ def test_the_posted_limit_stands_in_for_a_missing_speed_limit_channel() -> None:
     raw.signals["acc_state"] = (raw.signals["acc_state"][0], np.zeros(len(raw.signals["acc_state"][0])))   # ACC off
     rows, _ = _events([(15.0, 25.0)], raw, speed_limit_kmh=100.0)
     assert rows[0]["x"][3] == pytest.approx(100.0 / 3.6 - (25.0 + 0.05 * 15.0), abs=1e-6)    # deficit to the limit
-    with pytest.raises(ValueError, match="speed_limit"):
+    with pytest.raises(ValueError, match=r"\['speed_limit'\] missing .*\(or set build\.speed_limit_kmh\)$"):
         _events([(15.0, 25.0)], raw)
+    with pytest.raises(ValueError, match=r"\['accel_lat'\] missing .*in the channel map$"):   # no hint for others
+        _events([(15.0, 25.0)], _log(drop=("accel_lat",)))
 
 
 def test_a_window_channel_the_log_lacks_is_nan_in_the_window() -> None:
@@ -121,6 +132,8 @@ def test_a_windowed_grid_has_the_whole_grid_s_step() -> None:
     assert _grid_step(part) == float(np.median(np.diff(full.t)))
     one = synchronise(RawLog("one", {"speed": (np.array([5.0]), np.array([1.0]))}), 50.0, 0.5)
     assert _grid_step(one) == 0.0
+    two = synchronise(RawLog("two", {"speed": (np.array([5.0, 5.02]), np.array([1.0, 1.0]))}), 50.0, 0.5)
+    assert len(two.t) == 2 and _grid_step(two) == pytest.approx(0.02, rel=1e-9)     # two grid points: one step
 
 
 def test_which_reader_a_log_gets(small_ds, tmp_path: Path) -> None:

@@ -44,7 +44,20 @@ def test_the_mode_of_a_shared_event_at_the_rule_s_bounds() -> None:
     assert _mode(_frame(3, 5.0, (7.72, 8.02)), t_end=8.0) == "override"   # 8.0 itself: the 15th sample
 
 
+def test_the_override_time_and_the_window_start_at_their_exact_bounds() -> None:
+    """On a grid whose step is exact in binary (0.25 s): pressed for exactly min_override_s is an
+    override; the sample at t0 itself counts."""
+    t = np.arange(0.0, 10.0 + 0.125, 0.25)
+    fr = lambda a, b: {"acc_state": np.full(len(t), 3.0), "throttle": np.where((t >= a) & (t < b), 5.0, 0.0)}
+    cfg = EventConfig(min_override_s=0.5)
+    assert classify_mode("shared", t, fr(3.0, 3.5), 2.0, 8.0, cfg) == "override"          # 2 samples x 0.25 s
+    assert classify_mode("shared", t, fr(3.0, 3.25), 2.0, 8.0, cfg) == "accepted_acc"     # 1 sample
+    assert classify_mode("shared", t, fr(2.0, 2.5), 2.0, 8.0, cfg) == "override"          # t0 and the next one
+    assert _mode(_frame(3, 5.0, (2.0, 2.3))) == "override"                               # 50 Hz: 2.00 ... 2.28
+
+
 def test_an_auto_trip_without_the_acc_is_manual_and_with_it_shared() -> None:
+    assert _mode(_frame(4), trip_type="auto") == "override"           # 4 (override) is an engaged state too
     assert _mode(_frame(0, 5.0, (3.0, 6.0)), trip_type="auto") == "manual"
     assert _mode(_frame(3, 5.0, (3.0, 6.0)), trip_type="auto") == "override"
     assert _mode(_frame(3), trip_type="auto") == "accepted_acc"
@@ -58,6 +71,7 @@ def test_the_event_settings_at_their_bounds() -> None:
     EventConfig(throttle_threshold_pct=100.0)
     EventConfig(min_override_s=0.0)
     EventConfig(min_duration_s=0.0, max_duration_s=0.5)
+    assert EventConfig(context_s=0.5).context_s == 0.5                # any positive context length
     for bad in ({"context_s": 0.0}, {"throttle_threshold_pct": -0.1}, {"throttle_threshold_pct": 100.1},
                 {"min_override_s": -0.01}, {"min_duration_s": -1.0}, {"min_duration_s": 5.0, "max_duration_s": 5.0}):
         with pytest.raises(ValueError, match="events\\."):

@@ -72,6 +72,22 @@ def test_jerks_of_a_frame_without_margins_are_fitted_at_the_edges() -> None:
     assert f["max_abs_lat_jerk"] == pytest.approx(np.max(np.abs(lat)), rel=1e-12)
 
 
+@pytest.mark.parametrize("side", ["before", "after"])
+def test_jerks_are_the_filter_s_on_the_stretch_for_every_margin_length(side: str) -> None:
+    """Margins of 0 to 30 samples (the filter's half window is 12) before the window or after t0: the
+    jerk features equal SciPy's filter with its edge fit on the stretch the frame holds."""
+    t0 = 8.0
+    for m in range(31):
+        lo, hi = (t0 - 5.0 - m * DT, t0 + 0.5) if side == "before" else (t0 - 6.0, t0 + m * DT)
+        sel = (T >= lo - 1e-9) & (T <= hi + 1e-9)
+        t, fr = T[sel], {k: v[sel] for k, v in _frame().items()}
+        f = context_features(t, fr, t0=t0)
+        ext = (t >= t0 - 5.5 - 1e-9) & (t <= t0 + 0.5 + 1e-9)
+        win = (t >= t0 - 5.0 - 1e-9) & (t <= t0 + 1e-9)
+        jerk = savgol_filter(fr["accel_long"][ext], 25, 2, deriv=1, delta=DT, mode="interp")[win[ext]]
+        assert f["std_long_jerk"] == pytest.approx(np.std(jerk), rel=1e-9), (side, m)
+
+
 def test_the_target_acceleration_fallback_differentiates_each_finite_run() -> None:
     v = 20.0 + 0.5 * T                                        # a target accelerating at 0.5 m/s^2
     v[(T > 5.0) & (T < 5.5)] = np.nan                         # the radar lost it for half a second

@@ -93,6 +93,15 @@ def test_friedman_at_its_bounds_and_with_the_default_alpha() -> None:
     assert np.isnan(lone.cd) and "at least 2 configurations" in lone.note
 
 
+def test_the_friedman_test_rejects_only_below_alpha() -> None:
+    """p < alpha rejects; p == alpha does not (the note says the groups are descriptive only)."""
+    s = pd.DataFrame({"a": [0.1, 0.2, 0.15, 0.3], "b": [0.2, 0.3, 0.25, 0.2], "c": [0.3, 0.4, 0.35, 0.1]})
+    p = friedman_nemenyi(s, "mse").p_value
+    assert 0.0 < p < 1.0
+    assert "does not reject" in friedman_nemenyi(s, "mse", alpha=p).note
+    assert "does not reject" not in friedman_nemenyi(s, "mse", alpha=float(np.nextafter(p, 1.0))).note
+
+
 def test_differences_equal_up_to_roundoff_are_zero_for_the_wilcoxon_test() -> None:
     """d keeps 12 significant digits of the compared values: 0.1 + 0.2 against 0.3 is no difference."""
     a = np.array([0.1 + 0.2] * 6 + [1.0, 2.0])
