@@ -47,7 +47,7 @@ run: $(STAMP)
 	$(PY) -m copacc.cli.train experiment=paper
 
 test: $(STAMP) lint
-	$(PY) -m pytest -m "not slow" -q -n $(TEST_WORKERS)
+	$(PY) -m pytest -m "not slow" -q -n $(TEST_WORKERS) --dist worksteal
 
 # ruff with the rules of pyproject.toml's [tool.ruff] (part of `make test`, so CI runs it)
 lint: $(STAMP)

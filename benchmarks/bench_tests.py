@@ -6,7 +6,8 @@
 Each revision is checked out into a temporary git worktree and gets its own small virtual environment
 that reuses the project venv's installed packages (a ``.pth`` line) with that worktree's copacc
 installed editable on top, so both run the locked dependencies and only the code differs. Then each
-runs the fast tier exactly as ``make test`` does (``pytest -m "not slow" -q -n 2``; ruff is not timed),
+runs the fast tier exactly as its own ``make test`` does (the pytest line of its Makefile's ``test``
+recipe, e.g. ``pytest -m "not slow" -q -n 2``; ruff is not timed),
 *cold*: no pytest cache, a fresh temporary folder, and an empty numba cache (``NUMBA_CACHE_DIR``: the
 kernels that tslearn, sktime and copacc compile are compiled again, as on a fresh install). Wall time,
 the test counts and the ratio are printed; ``--readme`` writes the block ``gen:bench-tests`` of
@@ -42,12 +43,30 @@ def _counts(out: str) -> dict[str, int]:
     return {k: found.get(k, 0) for k in ("passed", "failed", "skipped", "xfailed")}
 
 
+def make_test_args(makefile: Path, workers: int) -> list[str]:
+    """The pytest arguments of the revision's own ``make test`` recipe (``$(TEST_WORKERS)`` filled in).
+
+    >>> import tempfile
+    >>> f = Path(tempfile.mkdtemp()) / "Makefile"
+    >>> _ = f.write_text('test: x\\n\\t$(PY) -m pytest -m "not slow" -q -n $(TEST_WORKERS) --dist worksteal\\n')
+    >>> make_test_args(f, 2)
+    ['-m', 'not slow', '-q', '-n', '2', '--dist', 'worksteal']
+    """
+    import shlex
+    text = makefile.read_text()
+    m = re.search(r"^test:.*\n((?:\t.*\n)+)", text, re.M)
+    line = next((ln for ln in (m.group(1).splitlines() if m else []) if "-m pytest" in ln), None)
+    if line is None:
+        raise ValueError(f"{makefile}: no `$(PY) -m pytest ...` line in the recipe of `test`")
+    return [a.replace("$(TEST_WORKERS)", str(workers)) for a in shlex.split(line.split("-m pytest", 1)[1])]
+
+
 def measure(rev: str, scratch: Path, workers: int) -> dict[str, object]:
     """Check ``rev`` out, make its venv, run its fast tier cold; the row of the table."""
     with checkout(rev, scratch) as (tree, py):
         env = clean_env(NUMBA_CACHE_DIR=str(scratch / f"numba-{rev}"),
                         COPACC_SHARED_DATA=str(ROOT.parent / "shared" / "data"))
-        cmd = [str(py), "-m", "pytest", "-m", "not slow", "-q", "-n", str(workers), "-p", "no:cacheprovider",
+        cmd = [str(py), "-m", "pytest", *make_test_args(tree / "Makefile", workers), "-p", "no:cacheprovider",
                "--basetemp", str(scratch / f"tmp-{rev}")]
         _log.info("%s: %s", rev, " ".join(cmd[1:]))
         t = time.perf_counter()

@@ -181,3 +181,32 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     if bad:
         raise pytest.UsageError("fast tests must not use the default twin (mark them slow, or use small_ds / "
                                 f"small_es): {bad[:5]}{' …' if len(bad) > 5 else ''}")
+    dist = config.getoption("dist", "no") if config.pluginmanager.hasplugin("xdist") else "no"
+    items[:] = builders_first(items, steal=dist == "worksteal")
+
+
+#: fixtures whose first use simulates and builds a shared twin (the others then wait for it)
+_TWINS = ({"small_ds", "small_es"}, _DEFAULT_TWIN)
+#: tests that run the twin's compiled kernel (numba compiles it on a fresh install's first use)
+_KERNEL_PATHS = ("copacc/data/twin/", "tests/data/twin/")
+
+
+def builders_first(items: list[pytest.Item], steal: bool = False) -> list[pytest.Item]:
+    """Order the tests so that the shared twins are made while the other worker works.
+
+    ``--dist load`` / ``loadgroup`` hand out tests in turn, one to each worker: the first test of each
+    twin, then the tests that need no twin (those that run the twin's kernel last: it is compiled by
+    then), then the twins' other tests — each twin's first test goes to its own worker, the other keeps
+    busy instead of waiting for the lock. ``--dist worksteal`` (``steal``) gives each worker a contiguous
+    part: the first tests of the twins and their other tests, then the rest — the first worker makes the
+    twin and uses it, the second starts on tests that need none. The order within each group is kept."""
+    uses = [next((k for k, tw in enumerate(_TWINS) if tw & set(getattr(it, "fixturenames", ()))), None)
+            for it in items]
+    first = [next((i for i, u in enumerate(uses) if u == k), None) for k in range(len(_TWINS))]
+    first = [i for i in first if i is not None]
+    kernel = [Path(it.path).relative_to(ROOT).as_posix().startswith(_KERNEL_PATHS) for it in items]
+    free = [i for i, u in enumerate(uses) if u is None and not kernel[i] and i not in first]
+    late = [i for i, u in enumerate(uses) if u is None and kernel[i] and i not in first]
+    rest = [i for i, u in enumerate(uses) if u is not None and i not in first]
+    order = first + rest + free + late if steal else first + free + late + rest
+    return [items[i] for i in order]
