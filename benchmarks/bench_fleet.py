@@ -2,7 +2,7 @@
 
     python benchmarks/bench_fleet.py --quick                       # smoke run, seconds
     python benchmarks/bench_fleet.py --sizes 1e3 1e4 1e5 1e6       # simulated up to --simulate-max, then resampled
-    python benchmarks/bench_fleet.py --sizes 1e3 1e4 1e5 1e6 --readme   # also rewrite README block gen:bench-fleet
+    python benchmarks/bench_fleet.py --sizes 1e3 1e4 1e5 1e6 --readme   # also rewrite docs/scale.md block gen:bench-fleet
 
 For each size N (events):
 
@@ -37,7 +37,7 @@ Per row: wall time, the peak resident memory of this process and its children (t
 during the stage and its increase over the stage's start (sampled every 20 ms with psutil). Per stage
 and backend: the growth exponent, the least-squares slope of log(wall) against log(N). Rows are
 appended to ``benchmarks/results/fleet.csv`` (``--quick`` to ``fleet_quick.csv``); the table is
-printed and, with ``--readme``, written into README.md's ``gen:bench-fleet`` block.
+printed and, with ``--readme``, written into docs/scale.md's ``gen:bench-fleet`` block.
 """
 
 from __future__ import annotations
@@ -374,7 +374,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true",
                     help="a smoke run: 40 simulated events (one driver), 300 and 2000 resampled, serial only")
-    ap.add_argument("--readme", action="store_true", help="rewrite README.md's gen:bench-fleet block")
+    ap.add_argument("--readme", action="store_true", help="rewrite docs/scale.md's gen:bench-fleet block")
     ap.add_argument("--no-csv", action="store_true", help="do not append to benchmarks/results/")
     args = ap.parse_args(argv)
     if args.quick:
@@ -413,7 +413,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
                 + table + ("\n\n" + verdict if verdict else ""))
         from copacc.run.docs import write_block
         try:
-            write_block(ROOT / "README.md", "bench-fleet", body)
+            write_block(ROOT / "docs" / "scale.md", "bench-fleet", body)
         except ValueError as err:
             _log.error("%s; the block to add:\n<!-- gen:bench-fleet -->\n%s\n<!-- /gen:bench-fleet -->", err, body)
     return [{k: r.get(k) for k in COLUMNS} for r in rows]

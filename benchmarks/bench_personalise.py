@@ -47,7 +47,7 @@ def main() -> None:
     table = markdown([row])
     print(table)
     from copacc.run.docs import write_block
-    write_block(ROOT / "README.md", "bench-personalise",
+    write_block(ROOT / "docs" / "validation.md", "bench-personalise",
                 f"Measured by `python benchmarks/bench_personalise.py` (default twin, seed 0, data cached; "
                 f"{time.strftime('%Y-%m-%d')}, this 2-core machine): validation {t_v:.0f} s + closed loop {t_c:.0f} s "
                 f"= **{t_v + t_c:.0f} s** ({len(c.controllers)} controllers x {row['overtakes']} overtakes, one batch).\n\n"

@@ -17,7 +17,7 @@ per event. The exported path's calls are also cut into 5 consecutive blocks, who
 p50 show how much the latency drifts within the run. The largest |onnx - naive| over all events is
 printed beside. For the hybrid, the graph
 is also cut into its stages (an empty graph: the per-call overhead; the classifier; the decoder)
-to show what dominates. Appends to ``benchmarks/results/serve.csv`` and writes the README block
+to show what dominates. Appends to ``benchmarks/results/serve.csv`` and writes the docs/export.md block
 ``gen:bench-serve``.
 """
 
@@ -99,7 +99,7 @@ def main() -> None:
     ap.add_argument("--warmup", type=int, default=50)
     ap.add_argument("--batch", type=int, default=10_000)
     ap.add_argument("--models", nargs="+", default=list(MODELS))
-    ap.add_argument("--no-readme", action="store_true", help="do not rewrite the README block")
+    ap.add_argument("--no-readme", action="store_true", help="do not rewrite the docs/export.md block")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     import torch
@@ -170,7 +170,7 @@ def main() -> None:
                  "measured after the naive calls, p50):\n\n" + st)
     if not args.no_readme:
         from copacc.run.docs import write_block
-        write_block(ROOT / "README.md", "bench-serve", body)
+        write_block(ROOT / "docs" / "export.md", "bench-serve", body)
 
 
 if __name__ == "__main__":
