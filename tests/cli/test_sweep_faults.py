@@ -22,6 +22,13 @@ from tests.helpers import DATA
 pytestmark = pytest.mark.slow
 
 TWO = ("experiment=baseline/mean,baseline/ridge", "protocol=cv", "protocol.n_folds=3", "protocol.n_repeats=1")
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _gated(tmp: Path) -> tuple[str, ...]:
+    """Overrides that make every job's fit wait until ``tmp/gate`` exists (:mod:`tests.gate`): a job is
+    caught while it runs however fast the data path is, instead of between two polls of the store."""
+    return ("experiment=baseline/mean", "model._target_=tests.gate.GatedMean", f"+model.gate={tmp / 'gate'}")
 
 
 def _cmd(tmp: Path, *args: str) -> list[str]:
@@ -29,7 +36,7 @@ def _cmd(tmp: Path, *args: str) -> list[str]:
 
 
 def _env(tmp: Path) -> dict[str, str]:
-    return {**os.environ, "COPACC_MLRUNS": str(tmp / "mlruns"), "COLUMNS": "160"}
+    return {**os.environ, "COPACC_MLRUNS": str(tmp / "mlruns"), "COLUMNS": "160", "PYTHONPATH": str(ROOT)}
 
 
 def _client(tmp: Path, monkeypatch) -> MlflowClient:
@@ -83,14 +90,16 @@ def test_two_sweeps_started_at_once_keep_their_own_parents_and_jobs(tmp_path, mo
 
 
 def test_a_killed_worker_loses_nothing_and_a_rerun_completes_the_sweep(tmp_path, monkeypatch) -> None:
-    """8 jobs on 2 joblib workers, cold cache; one worker is killed with SIGKILL while a job runs."""
-    args = ("experiment=baseline/mean,baseline/ridge", "seed=0,1,2,3", "protocol=cv", "protocol.n_folds=3",
+    """8 jobs on 2 joblib workers, cold cache; one worker is killed with SIGKILL while a job waits at the
+    gate; then the gate opens and the sweep goes on (or is aborted) without the victim."""
+    args = (*_gated(tmp_path), "seed=0,1,2,3,4,5,6,7", "protocol=cv", "protocol.n_folds=3",
             "protocol.n_repeats=1", "experiment_name=chaos", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
     p = subprocess.Popen(_cmd(tmp_path, *args), cwd=tmp_path, env=_env(tmp_path), stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     victim = _wait_for_running_child(tmp_path, "chaos", p)
     pid = int(victim.data.tags[tracking.TAG_PROCESS].split(":")[2])
     os.kill(pid, signal.SIGKILL)
+    (tmp_path / "gate").touch()
     out, err = p.communicate(timeout=1200)
     log = out + err
     assert p.returncode != 0                       # the sweep was aborted, and says so
@@ -137,7 +146,8 @@ def test_a_killed_worker_loses_nothing_and_a_rerun_completes_the_sweep(tmp_path,
 
 
 def test_sigterm_to_a_sweep_ends_it_and_its_running_job_killed(tmp_path, monkeypatch) -> None:
-    p = subprocess.Popen(_cmd(tmp_path, *TWO, "experiment_name=term"), cwd=tmp_path, env=_env(tmp_path),
+    args = (*_gated(tmp_path), "seed=0,1", "protocol=cv", "protocol.n_folds=3", "protocol.n_repeats=1")
+    p = subprocess.Popen(_cmd(tmp_path, *args, "experiment_name=term"), cwd=tmp_path, env=_env(tmp_path),
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     child = _wait_for_running_child(tmp_path, "term", p)
     p.send_signal(signal.SIGTERM)
@@ -153,7 +163,7 @@ def test_sigterm_to_a_sweep_ends_it_and_its_running_job_killed(tmp_path, monkeyp
 
 def test_sigterm_to_a_training_run_ends_it_killed(tmp_path, monkeypatch) -> None:
     cmd = [sys.executable, "-m", "copacc.cli.train", f"cache_dir={tmp_path}/cache", *DATA,
-           "experiment=baseline/mlp", "experiment_name=single"]
+           *_gated(tmp_path), "experiment_name=single"]
     p = subprocess.Popen(cmd, cwd=tmp_path, env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                          text=True)
     client = MlflowClient(f"sqlite:///{(tmp_path / 'mlruns' / 'mlflow.db').as_posix()}")
