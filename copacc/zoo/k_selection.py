@@ -22,6 +22,13 @@ Every selector is a scikit-learn estimator: ``fit(A (N, L)) -> self`` sets ``k_`
 (K -> score; empty for :class:`FixedK`) and ``n_features_in_``; ``select(A)`` is ``fit(A).k_``
 (what the pipeline calls). Silhouettes are Euclidean for every clusterer, also DTW / k-Shape ones.
 
+**Fleets.** The exact silhouette costs O(N²) time (every pair of profiles). With ``sample_size=n``
+the two silhouette selectors cluster all N profiles but score each K's labels on the same n events,
+drawn once without replacement (seed ``random_state``): O(n²) per K, whatever N. The mean silhouette
+of a uniform sample is an estimate of the whole one whose error shrinks as 1/sqrt(n);
+``tests/zoo/test_k_selection.py`` checks that the sampled curve selects the exact K and stays within
+0.02 of the exact scores where both run. ``sample_size=None`` (the default, and the paper's) is exact.
+
 Examples
 --------
 >>> stability_rule({2: 0.52, 3: 0.44, 4: 0.46, 5: 0.46}, threshold=0.05)
@@ -42,10 +49,11 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.metrics import silhouette_score
 from sklearn.utils.validation import validate_data
 
+from copacc.zoo._params import check_random_state_param
 from copacc.zoo.clustering import AgglomerativeClusterer, GaussianMixtureClusterer
 
 __all__ = ["KSelector", "SilhouetteStability", "BestSilhouette", "BicSelection", "GapStatistic", "FixedK",
-           "stability_rule", "silhouette_curve", "k_range", "within_dispersion"]
+           "stability_rule", "silhouette_curve", "silhouette_sample", "k_range", "within_dispersion"]
 
 
 def stability_rule(scores: dict[int, float], threshold: float, absolute: bool = False) -> int:
@@ -75,12 +83,38 @@ def k_range(n: int, k_min: int, k_max: int) -> range:
     return range(k_min, k_hi + 1)
 
 
-def silhouette_curve(A: np.ndarray, k_min: int, k_max: int, clusterer: object | None = None) -> dict[int, float]:
+def silhouette_sample(n: int, sample_size: int | None, random_state: int | None) -> np.ndarray | None:
+    """Indices of the events a sampled silhouette is scored on (sorted), or None for the exact one.
+
+    ``sample_size`` None or >= ``n``: None (all events). Else ``sample_size`` distinct indices drawn
+    uniformly with :func:`numpy.random.default_rng` (``random_state``).
+
+    Examples
+    --------
+    >>> silhouette_sample(10, None, 0) is None, silhouette_sample(10, 20, 0) is None
+    (True, True)
+    >>> len(silhouette_sample(10_000, 500, 0)), len(set(silhouette_sample(10_000, 500, 0)))
+    (500, 500)
+    """
+    if sample_size is None:
+        return None
+    if not (isinstance(sample_size, numbers.Integral) and not isinstance(sample_size, bool) and sample_size >= 2):
+        raise ValueError(f"k_selection: sample_size = {sample_size!r} is invalid: expected None or an integer >= 2")
+    check_random_state_param(random_state)
+    if sample_size >= n:
+        return None
+    return np.sort(np.random.default_rng(random_state).choice(n, size=int(sample_size), replace=False))
+
+
+def silhouette_curve(A: np.ndarray, k_min: int, k_max: int, clusterer: object | None = None,
+                     sample_size: int | None = None, random_state: int | None = None) -> dict[int, float]:
     """Silhouette score of the clustering for each K in [k_min, min(k_max, N - 1)].
 
     The clusterer (default :class:`AgglomerativeClusterer`) is cloned with ``n_clusters=K``; the silhouette
     is always the Euclidean one on the profiles, whatever distance the clusterer uses (DTW, k-Shape).
-    A clustering with a single non-empty cluster scores -1.
+    A clustering with a single non-empty cluster (among the scored events) scores -1. With
+    ``sample_size`` (see :func:`silhouette_sample`), every K is clustered on all events and scored on
+    the same ``sample_size`` of them.
 
     Examples
     --------
@@ -88,12 +122,15 @@ def silhouette_curve(A: np.ndarray, k_min: int, k_max: int, clusterer: object | 
     >>> {k: round(v, 2) for k, v in silhouette_curve(A, 2, 3).items()}
     {2: 1.0, 3: 0.58}
     """
-    A = np.asarray(A, float)
+    A = np.asarray(A, float)                                     # (N, L)
     base = clusterer if clusterer is not None else AgglomerativeClusterer()
+    idx = silhouette_sample(len(A), sample_size, random_state)   # (n,) or None
+    scored = A if idx is None else A[idx]                        # (n, L)
     out = {}
     for k in k_range(len(A), k_min, k_max):
         lab = clone(base).set_params(n_clusters=k).fit(A).labels_
-        out[k] = float(silhouette_score(A, lab)) if len(np.unique(lab)) > 1 else -1.0
+        lab = lab if idx is None else lab[idx]
+        out[k] = float(silhouette_score(scored, lab)) if len(np.unique(lab)) > 1 else -1.0
     return out
 
 
@@ -134,6 +171,10 @@ class SilhouetteStability(KSelector):
         Use ``|s(K) - s(K+1)|`` instead of the signed drop.
     clusterer : estimator, optional
         Clusterer whose ``n_clusters`` is varied (default :class:`AgglomerativeClusterer`).
+    sample_size : int, optional
+        Score the silhouettes on this many events drawn once (None: all, exact; see the module docstring).
+    random_state : int, optional
+        Seed of that draw.
 
     Examples
     --------
@@ -151,15 +192,18 @@ class SilhouetteStability(KSelector):
         return {"k_max": 4}
 
     def __init__(self, k_min: int = 2, k_max: int = 8, threshold: float = 0.05, absolute: bool = False,
-                 clusterer: object | None = None) -> None:
+                 clusterer: object | None = None, sample_size: int | None = None,
+                 random_state: int | None = None) -> None:
         self.k_min = k_min
         self.k_max = k_max
         self.threshold = threshold
         self.absolute = absolute
         self.clusterer = clusterer
+        self.sample_size = sample_size
+        self.random_state = random_state
 
     def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:
-        scores = silhouette_curve(A, self.k_min, self.k_max, self.clusterer)
+        scores = silhouette_curve(A, self.k_min, self.k_max, self.clusterer, self.sample_size, self.random_state)
         return scores, stability_rule(scores, self.threshold, self.absolute)
 
 
@@ -172,6 +216,10 @@ class BestSilhouette(KSelector):
         Range of K evaluated (inclusive).
     clusterer : estimator, optional
         Clusterer whose ``n_clusters`` is varied (default :class:`AgglomerativeClusterer`).
+    sample_size : int, optional
+        Score the silhouettes on this many events drawn once (None: all, exact; see the module docstring).
+    random_state : int, optional
+        Seed of that draw.
 
     Examples
     --------
@@ -187,13 +235,16 @@ class BestSilhouette(KSelector):
         """Small arguments for the estimator checks and smoke tests."""
         return {"k_max": 4}
 
-    def __init__(self, k_min: int = 2, k_max: int = 8, clusterer: object | None = None) -> None:
+    def __init__(self, k_min: int = 2, k_max: int = 8, clusterer: object | None = None,
+                 sample_size: int | None = None, random_state: int | None = None) -> None:
         self.k_min = k_min
         self.k_max = k_max
         self.clusterer = clusterer
+        self.sample_size = sample_size
+        self.random_state = random_state
 
     def _fit(self, A: np.ndarray) -> tuple[dict[int, float], int]:
-        scores = silhouette_curve(A, self.k_min, self.k_max, self.clusterer)
+        scores = silhouette_curve(A, self.k_min, self.k_max, self.clusterer, self.sample_size, self.random_state)
         return scores, max(scores, key=lambda k: (scores[k], -k))
 
 

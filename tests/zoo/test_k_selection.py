@@ -153,3 +153,32 @@ def test_gap_statistic_skips_a_k_that_leaves_a_tiny_cluster() -> None:
         GapStatistic(k_max=3, n_references=3, min_cluster_size=50).fit(A)
     with pytest.raises(ValueError, match=r"k_selection.n_references = 1 is invalid"):
         GapStatistic(n_references=1).fit(A)
+
+
+# ----------------------------------------------------------------------------------- sampled silhouette
+
+def test_a_sampled_silhouette_is_the_exact_one_on_its_sample_and_selects_the_exact_k() -> None:
+    from copacc.zoo.k_selection import silhouette_sample
+    A, _ = families(n=400, seed=3)                                   # (1200, L)
+    exact = silhouette_curve(A, 2, 6)
+    sampled = silhouette_curve(A, 2, 6, sample_size=500, random_state=7)
+    # known answer: every K clustered on all events, scored on the same 500 of them
+    idx = silhouette_sample(len(A), 500, 7)
+    for k, v in sampled.items():
+        lab = AgglomerativeClusterer(n_clusters=k).fit(A).labels_
+        assert v == pytest.approx(silhouette_score(A[idx], lab[idx]), abs=1e-12)
+    assert sampled != exact                                          # not all events were scored
+    assert max(abs(sampled[k] - exact[k]) for k in exact) < 0.02
+    for cls in (SilhouetteStability, BestSilhouette):
+        assert cls(k_max=6, sample_size=500, random_state=7).select(A) == cls(k_max=6).select(A)
+    # a sample as large as the data is the exact curve; the same seed draws the same sample
+    assert silhouette_curve(A, 2, 4, sample_size=len(A), random_state=1) == silhouette_curve(A, 2, 4)
+    assert silhouette_curve(A, 2, 4, sample_size=50, random_state=1) == silhouette_curve(A, 2, 4, sample_size=50,
+                                                                                        random_state=1)
+
+
+@pytest.mark.parametrize("kw, match", [({"sample_size": 1}, "sample_size = 1"), ({"sample_size": 2.5}, "sample_size"),
+                                       ({"sample_size": 10, "random_state": -1}, "random_state")])
+def test_a_bad_sample_size_or_seed_is_a_value_error(kw: dict, match: str) -> None:
+    with pytest.raises(ValueError, match=match):
+        SilhouetteStability(**kw).fit(blobs())

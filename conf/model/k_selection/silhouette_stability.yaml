@@ -5,3 +5,5 @@ k_max: 8
 threshold: 0.05
 absolute: false
 clusterer: null
+sample_size: null        # null: the exact silhouette (O(N²)); n: scored on n events drawn once (fleets)
+random_state: ${seed}    # seed of that draw
