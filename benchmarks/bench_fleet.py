@@ -26,9 +26,12 @@ Fit stages (in this process, BLAS and OpenMP limited to ``--threads`` threads, d
   Rand index of its labels against Ward's and ``ess_vs_ward`` the ratio of its within-cluster sum of
   squares (Ward's objective) to Ward's — where Ward's own cut is fragile (near-tied top merges) the
   ARI can be low while the objective is as good;
-* ``k_selection``: the paper's silhouette-stability rule over K = 2..8 with the minibatch_ward
-  clusterer, up to ``--kselect-max`` events (the silhouette is O(N²) time: skipped above, with the
-  estimate);
+* ``k_selection exact``: the paper's silhouette-stability rule over K = 2..8 with the minibatch_ward
+  clusterer, up to ``--kselect-max`` events (the exact silhouette is O(N²) time: skipped above);
+* ``k_selection``: the same rule with the silhouettes scored on ``--kselect-sample`` events drawn
+  once (``sample_size`` of :class:`~copacc.zoo.k_selection.SilhouetteStability`; every K is still
+  clustered on all N), at every size; where the exact one ran too, its note gives the exact K and the
+  largest difference between the two silhouette curves;
 * ``hybrid fit``: the pooled :class:`~copacc.zoo.pipeline.HybridProfilePredictor` — minibatch_ward,
   K fixed at ``--k`` (the K selection is the stage above), the ``hist_gradient_boosting`` classifier
   and the ``ridge`` decoder (the paper's random forest and CNN do not scale to 10⁶ events here).
@@ -68,7 +71,8 @@ EVENTS_PER_DRIVER = 223
 #: the printed / CSV columns, in order
 COLUMNS = ("stage", "backend", "data", "n_events", "wall_s", "peak_rss_mb", "delta_rss_mb", "exponent",
            "ari_vs_ward", "ess_vs_ward", "note")
-STAGES = ("simulate", "build", "cluster ward", "cluster minibatch_ward", "k_selection", "hybrid fit")
+STAGES = ("simulate", "build", "cluster ward", "cluster minibatch_ward", "k_selection exact", "k_selection",
+          "hybrid fit")
 
 
 # --- measuring ------------------------------------------------------------------------------------
@@ -265,15 +269,35 @@ def _fit_stages(X: np.ndarray, A: np.ndarray, data: str, args: argparse.Namespac
     if len(fitted) == 2:
         row["ari_vs_ward"] = round(float(adjusted_rand_score(fitted["ward"], fitted["minibatch_ward"])), 4)
         row["ess_vs_ward"] = round(within_ss(A, fitted["minibatch_ward"]) / within_ss(A, fitted["ward"]), 4)
-    if n <= args.kselect_max:
-        with measured(rows, "k_selection", "serial", data, n, **extra) as row:
-            row["note"] = f"silhouette_stability K = {kselect.fit(A).k_}"
-    else:
-        skipped(rows, "k_selection", "serial", data, n,
-                f"silhouette is O(N²) time; N > --kselect-max {args.kselect_max:g}", **extra)
+    k_selection_stages(A, data, args, rows, kselect, **extra)
     with measured(rows, "hybrid fit", "serial", data, n, **extra) as row:
         model.fit(X, A)
         row["note"] = ", ".join(f"{k.removesuffix('_s')} {v:.1f} s" for k, v in model.timings_.items())
+
+
+def k_selection_stages(A: np.ndarray, data: str, args: argparse.Namespace, rows: list[dict[str, Any]],
+                       kselect: Any, **extra: Any) -> None:
+    """The silhouette-stability K selection on ``A`` (N, L): exact (O(N²)) up to ``--kselect-max``
+    events, and sampled (every K clustered on all N, scored on ``--kselect-sample`` of them) at every
+    size; where both ran, the sampled row's note gives the exact K and the largest score difference."""
+    from sklearn.base import clone
+    n = len(A)
+    exact = None
+    if n <= args.kselect_max:
+        with measured(rows, "k_selection exact", "serial", data, n, **extra) as row:
+            exact = clone(kselect).fit(A)
+            row["note"] = f"silhouette_stability K = {exact.k_}"
+    else:
+        skipped(rows, "k_selection exact", "serial", data, n,
+                f"silhouette is O(N²) time; N > --kselect-max {args.kselect_max:g}", **extra)
+    sampled = clone(kselect).set_params(sample_size=int(args.kselect_sample))
+    with measured(rows, "k_selection", "serial", data, n, **extra) as row:
+        sampled.fit(A)
+        row["note"] = (f"silhouette_stability K = {sampled.k_}, silhouettes on "
+                       f"{min(n, int(args.kselect_sample)):,} sampled events")
+    if exact is not None:
+        gap = max(abs(sampled.scores_[k] - exact.scores_[k]) for k in exact.scores_)
+        row["note"] += f" (exact K = {exact.k_}, max |Δ silhouette| = {gap:.3f})"
 
 
 def within_ss(A: np.ndarray, labels: np.ndarray) -> float:
@@ -368,7 +392,9 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     ap.add_argument("--k", type=int, default=3, help="K of the clusterings and the hybrid fit")
     ap.add_argument("--n-leaves", type=int, default=None, help="minibatch_ward leaves (default: its config's)")
     ap.add_argument("--ward-max-gb", type=float, default=2.0, help="largest condensed matrix Ward may build")
-    ap.add_argument("--kselect-max", type=float, default=1e4, help="largest N of the (O(N²)) silhouette K selection")
+    ap.add_argument("--kselect-max", type=float, default=1e4, help="largest N of the exact (O(N²)) silhouette K selection")
+    ap.add_argument("--kselect-sample", type=float, default=2000,
+                    help="events the sampled silhouette K selection scores (at every size)")
     ap.add_argument("--threads", type=int, default=1, help="BLAS / OpenMP threads of the fit stages")
     ap.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)   # events per driver, x223
     ap.add_argument("--seed", type=int, default=0)
@@ -379,6 +405,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     args = ap.parse_args(argv)
     if args.quick:
         args.sizes, args.simulate_max, args.scale, args.kselect_max = ["40", "300", "2e3"], 40, 0.2, 300
+        args.kselect_sample = 200
         if "--backends" not in (sys.argv[1:] if argv is None else argv):
             args.backends = ["serial"]
         if args.n_leaves is None:

@@ -15,7 +15,7 @@ from tests.conftest import ROOT
 from tests.helpers import families
 
 BENCH = ROOT / "benchmarks"
-FIT_STAGES = ["cluster ward", "cluster minibatch_ward", "k_selection", "hybrid fit"]
+FIT_STAGES = ["cluster ward", "cluster minibatch_ward", "k_selection exact", "k_selection", "hybrid fit"]
 
 
 @pytest.fixture(scope="module")
@@ -29,7 +29,8 @@ def bf():
 
 
 def args(**kw) -> argparse.Namespace:
-    base = {"k": 3, "seed": 0, "n_leaves": 40, "ward_max_gb": 1.0, "kselect_max": 1e9, "threads": 1}
+    base = {"k": 3, "seed": 0, "n_leaves": 40, "ward_max_gb": 1.0, "kselect_max": 1e9, "kselect_sample": 100,
+            "threads": 1}
     return argparse.Namespace(**{**base, **kw})
 
 
@@ -92,14 +93,19 @@ def test_fit_stages_rows_and_exponents(bf) -> None:
     for n in (150, 300):
         X, A = fleet(n, seed=n)
         bf.fit_stages(X, A, "resampled", args(), rows)
-    assert [r["stage"] for r in rows] == FIT_STAGES * 2 and [r["n_events"] for r in rows] == [150] * 4 + [300] * 4
+    assert [r["stage"] for r in rows] == FIT_STAGES * 2 and [r["n_events"] for r in rows] == [150] * 5 + [300] * 5
     bf.add_exponents(rows)
     check_rows(bf, rows)
     assert all(r["wall_s"] is not None and r["exponent"] is not None for r in rows), rows
     mbw = [r for r in rows if r["stage"] == "cluster minibatch_ward"]
     assert mbw[0]["note"] == "40 leaves" and mbw[1]["ari_vs_ward"] == 1.0   # well-separated families
-    assert all(r["note"].startswith("silhouette_stability K = ") for r in rows if r["stage"] == "k_selection")
-    assert rows[3]["note"].startswith("clustering ")                       # the hybrid's own timings
+    exact = [r["note"] for r in rows if r["stage"] == "k_selection exact"]
+    assert exact == ["silhouette_stability K = 2"] * 2                     # the rule's plateau (module docstring)
+    sampled = [r["note"] for r in rows if r["stage"] == "k_selection"]
+    assert sampled[0].startswith("silhouette_stability K = 2, silhouettes on 100 sampled events (exact K = 2, ")
+    gaps = [float(n.rsplit("= ", 1)[1].rstrip(")")) for n in sampled]
+    assert all(0 < g < 0.1 for g in gaps), sampled                        # a sample, near the exact curve
+    assert rows[4]["note"].startswith("clustering ")                       # the hybrid's own timings
 
 
 def test_stages_over_their_limits_are_skipped_with_the_reason(bf) -> None:
@@ -109,7 +115,8 @@ def test_stages_over_their_limits_are_skipped_with_the_reason(bf) -> None:
     check_rows(bf, rows)
     by = {r["stage"]: r for r in rows}
     assert by["cluster ward"]["note"].startswith("skipped: condensed distance matrix 8.94e-05 GB > --ward-max-gb")
-    assert by["k_selection"]["note"] == "skipped: silhouette is O(N²) time; N > --kselect-max 100"
+    assert by["k_selection exact"]["note"] == "skipped: silhouette is O(N²) time; N > --kselect-max 100"
+    assert by["k_selection"]["note"] == "silhouette_stability K = 2, silhouettes on 100 sampled events"
     assert by["cluster minibatch_ward"].get("ari_vs_ward") is None
     assert by["cluster minibatch_ward"]["note"] == "150 leaves (N <= n_leaves: plain Ward)"   # the config's 1000
 
@@ -145,8 +152,8 @@ def test_quick_run_table(bf, capsys) -> None:
     rows = bf.main(["--quick", "--no-csv"])
     check_rows(bf, rows, complete=True)
     assert [r["stage"] for r in rows] == ["simulate", "build"] + FIT_STAGES * 3
-    assert [r["data"] for r in rows] == ["simulated"] * 6 + ["resampled"] * 8
-    assert [r["n_events"] for r in rows[6:]] == [300] * 4 + [2000] * 4
-    assert all(r["exponent"] is not None for r in rows[2:] if r["stage"] != "k_selection" and r["wall_s"])
+    assert [r["data"] for r in rows] == ["simulated"] * 7 + ["resampled"] * 10
+    assert [r["n_events"] for r in rows[7:]] == [300] * 5 + [2000] * 5
+    assert all(r["exponent"] is not None for r in rows[2:] if r["stage"] != "k_selection exact" and r["wall_s"])
     out = capsys.readouterr().out
     assert out.startswith("| stage | backend | data | n_events |") and "benchmark wall time" in out
