@@ -1,0 +1,50 @@
+"""benchmarks/bench_profile.py: the stage lookup reads cumulative times and refuses a function the
+profile never saw (a renamed stage must fail, not print 0 s); every stage names a function that exists."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import time
+
+import pytest
+
+from tests.conftest import ROOT
+
+BENCH = ROOT / "benchmarks"
+
+
+@pytest.fixture(scope="module")
+def bp():
+    sys.path.insert(0, str(BENCH))
+    try:
+        yield importlib.import_module("bench_profile")
+    finally:
+        sys.path.remove(str(BENCH))
+
+
+def _inner() -> None:
+    time.sleep(0.05)
+
+
+def _outer() -> None:
+    _inner()
+    _inner()
+
+
+def test_cumulative_is_the_time_of_the_function_and_its_callees(bp) -> None:
+    _, wall, stats = bp.profiled(_outer)
+    inner = bp.cumulative(stats, "tests.test_bench_profile", "_inner")
+    outer = bp.cumulative(stats, "tests.test_bench_profile", "_outer")
+    assert 0.1 <= inner <= outer <= wall
+    with pytest.raises(LookupError, match="no call of _nowhere of tests.test_bench_profile"):
+        bp.cumulative(stats, "tests.test_bench_profile", "_nowhere")
+
+
+def test_every_stage_names_a_function_of_its_module(bp) -> None:
+    import inspect
+    for _, stage, module, name, _ in bp.STAGES:
+        mod = importlib.import_module(module)
+        found = [obj for obj in (mod, *(c for _, c in inspect.getmembers(mod, inspect.isclass)
+                                       if c.__module__ == module)) if callable(getattr(obj, name, None))]
+        assert found, f"stage {stage!r}: {module} has no function or method {name}"
