@@ -154,11 +154,12 @@ def growth_exponent(n: list[float], wall: list[float]) -> float:
     return float(np.polyfit(x, y, 1)[0])
 
 
-def add_exponents(rows: list[dict[str, Any]]) -> None:
-    """Set ``exponent`` on every row: the growth exponent of its (stage, backend) over the rows that ran."""
+def add_exponents(rows: list[dict[str, Any]], n_min: float = 0.0) -> None:
+    """Set ``exponent`` on every row: the growth exponent of its (stage, backend) over the rows that ran
+    with at least ``n_min`` events."""
     for key in {(r["stage"], r["backend"]) for r in rows}:
         group = [r for r in rows if (r["stage"], r["backend"]) == key]
-        ran = [r for r in group if r.get("wall_s")]
+        ran = [r for r in group if r.get("wall_s") and r["n_events"] >= n_min]
         e = growth_exponent([r["n_events"] for r in ran], [r["wall_s"] for r in ran]) if ran else float("nan")
         for r in group:
             r["exponent"] = None if math.isnan(e) else round(e, 2)
@@ -167,13 +168,16 @@ def add_exponents(rows: list[dict[str, Any]]) -> None:
 # --- the stages -----------------------------------------------------------------------------------
 def twin_config(n_events: int, scale: float = 1.0) -> Any:
     """A twin fleet of about ``n_events`` events: ``ceil(n / 223)`` drivers, the default trips' counts
-    scaled (by ``scale`` too: ``--quick`` uses few events per trip); Parquet only, no truth state."""
+    scaled (by ``scale`` too: ``--quick`` uses few events per trip); the fleet mode of
+    ``experiment=fleet``: Parquet logs of the channels the build reads only, no truth state."""
+    from copacc.data.build import BuildConfig, build_channels
     from copacc.data.twin.config import LoggerConfig, TripConfig, TwinConfig
     base = TwinConfig().trips
     drivers = max(1, math.ceil(n_events / max(1, round(EVENTS_PER_DRIVER * scale))))
     f = n_events / (EVENTS_PER_DRIVER * drivers)          # the default trips' counts times f: ~n_events
     trips = {k: TripConfig(type=t.type, n_events=max(1, round(t.n_events * f))) for k, t in base.items()}
-    return TwinConfig(n_drivers=drivers, trips=trips, logger=LoggerConfig(formats=["parquet"], write_truth_state=False))
+    logger = LoggerConfig(formats=["parquet"], write_truth_state=False, channels=sorted(build_channels(BuildConfig())))
+    return TwinConfig(n_drivers=drivers, trips=trips, logger=logger)
 
 
 def engine_for(backend: str, workers: int) -> Any:
@@ -347,7 +351,7 @@ def run(args: argparse.Namespace) -> list[dict[str, Any]]:
             X, A = resample(pool.contexts, pool.profiles, n, args.seed)
             fit_stages(X, A, "resampled", args, rows)
             del X, A
-    add_exponents(rows)
+    add_exponents(rows, args.exponent_min)
     return rows
 
 
@@ -396,6 +400,8 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     ap.add_argument("--kselect-sample", type=float, default=2000,
                     help="events the sampled silhouette K selection scores (at every size)")
     ap.add_argument("--threads", type=int, default=1, help="BLAS / OpenMP threads of the fit stages")
+    ap.add_argument("--exponent-min", type=float, default=0.0,
+                    help="fit the growth exponents over the sizes with at least this many events")
     ap.add_argument("--scale", type=float, default=1.0, help=argparse.SUPPRESS)   # events per driver, x223
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true",
@@ -435,7 +441,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
                 f"Sizes up to {args.simulate_max:,.0f} events are simulated twins (simulate and build in this "
                 f"process and on a local Dask cluster of {args.workers} workers); larger ones are resampled "
                 f"from the largest simulated fleet with jitter. `exponent`: slope of log time against log N "
-                f"per stage; memory: peak RSS of the process and its workers during the stage. "
+                f"per stage{f' over the sizes of at least {args.exponent_min:,.0f} events' if args.exponent_min else ''}; memory: peak RSS of the process and its workers during the stage. "
                 f"Hybrid fit: minibatch_ward, K = {args.k}, hist gradient boosting, ridge decoder.\n\n"
                 + table + ("\n\n" + verdict if verdict else ""))
         from copacc.run.docs import write_block

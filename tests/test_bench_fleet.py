@@ -157,3 +157,19 @@ def test_quick_run_table(bf, capsys) -> None:
     assert all(r["exponent"] is not None for r in rows[2:] if r["stage"] != "k_selection exact" and r["wall_s"])
     out = capsys.readouterr().out
     assert out.startswith("| stage | backend | data | n_events |") and "benchmark wall time" in out
+
+
+def test_exponents_over_the_large_sizes_only(bf) -> None:
+    rows = [{"stage": "build", "backend": "dask", "n_events": n, "wall_s": w}
+            for n, w in ((100, 50.0), (1000, 10.0), (10_000, 100.0))]        # start-up cost at the smallest size
+    bf.add_exponents(rows)
+    assert rows[0]["exponent"] < 0.7
+    bf.add_exponents(rows, n_min=1000)
+    assert [r["exponent"] for r in rows] == [1.0, 1.0, 1.0]
+
+
+def test_the_benchmark_twin_logs_what_the_build_reads(bf) -> None:
+    from copacc.data.build import BuildConfig, build_channels
+    cfg = bf.twin_config(1000)
+    assert set(cfg.logger.channels) == build_channels(BuildConfig()) and cfg.logger.formats == ["parquet"]
+    assert not cfg.logger.write_truth_state
