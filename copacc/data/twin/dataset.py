@@ -245,6 +245,27 @@ def _unit_task(args: tuple[Any, ...]) -> list[dict[str, Any]]:
     return _simulate_unit(*args)
 
 
+def drivers_per_task(cfg: TwinConfig, policy: AccReferencePolicy | None = None) -> int:
+    """How many drivers one simulation task (a process, a Dask task) takes.
+
+    The NumPy loop (an ACC reference ``policy``, or the kernel switched off) steps its episodes
+    together, so drivers are grouped up to ``twin.sim.batch_episodes`` episodes. The compiled loop
+    steps one episode at a time: a group buys it nothing and costs memory (every episode's 100 Hz
+    state is kept until its trip is written, ~1.5 GB for 2,048 episodes), so each driver is its own
+    task. The files do not depend on the grouping (``tests/data/twin/test_reproducibility.py``).
+
+    Examples
+    --------
+    >>> drivers_per_task(TwinConfig())          # the compiled loop
+    1
+    """
+    from copacc.data.twin import simulate
+    if policy is None and simulate.USE_KERNEL:
+        return 1
+    per_driver = sum(int(math.ceil(t.n_events * (1 + cfg.sim.oversample))) + 2 for t in cfg.trips.values())
+    return max(1, cfg.sim.batch_episodes // per_driver)
+
+
 def simulate_dataset(cfg: TwinConfig, seed: int, out_dir: Path, n_jobs: int = 1, progress: bool = True,
                      policy: AccReferencePolicy | None = None, engine: Any = None) -> TwinDataset:
     """Simulate every driver's trips and write the data set to ``out_dir``.
@@ -272,8 +293,7 @@ def simulate_dataset(cfg: TwinConfig, seed: int, out_dir: Path, n_jobs: int = 1,
     for sub in ("logs", "truth"):
         (out_dir / sub).mkdir(parents=True, exist_ok=True)
     fleet = sample_fleet(cfg, np.random.default_rng([seed, 99991]))
-    per_driver = sum(int(math.ceil(t.n_events * (1 + cfg.sim.oversample))) + 2 for t in cfg.trips.values())
-    chunk = max(1, cfg.sim.batch_episodes // per_driver)
+    chunk = drivers_per_task(cfg, policy)
     units = [list(enumerate(fleet))[i:i + chunk] for i in range(0, len(fleet), chunk)]
     if engine is not None:
         outs = engine.map(_unit_task, [(cfg, seed, u, out_dir, policy) for u in units],

@@ -41,14 +41,18 @@ def test_different_seeds_differ(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow  # several simulations: the slow suite
-def test_batch_size_and_workers_do_not_change_the_result(tmp_path: Path) -> None:
-    cfg = small_config(4, formats=("parquet",))
+def test_batch_size_workers_and_driver_groups_do_not_change_the_result(tmp_path: Path, monkeypatch) -> None:
+    from copacc.data.twin import dataset
+    cfg = small_config(4, formats=("parquet",), n_drivers=3)
     small_batches = dataclasses.replace(cfg, sim=dataclasses.replace(cfg.sim, batch_episodes=5))
-    a = simulate_dataset(cfg, 3, tmp_path / "a", n_jobs=1, progress=False)
+    a = simulate_dataset(cfg, 3, tmp_path / "a", n_jobs=1, progress=False)            # one driver per task
     b = simulate_dataset(small_batches, 3, tmp_path / "b", n_jobs=2, progress=False)
-    ha, hb = _hashes(a.root), _hashes(b.root)
-    ha.pop("manifest.json"), hb.pop("manifest.json")   # the manifest records the batch size itself
-    assert ha == hb
+    monkeypatch.setattr(dataset, "drivers_per_task", lambda cfg, policy=None: 3)       # all three in one batch
+    c = simulate_dataset(cfg, 3, tmp_path / "c", n_jobs=1, progress=False)
+    ha, hb, hc = _hashes(a.root), _hashes(b.root), _hashes(c.root)
+    for h in (ha, hb, hc):
+        h.pop("manifest.json")                         # the manifest records the batch size itself
+    assert len([k for k in ha if k.startswith("logs/")]) == 9 and ha == hb == hc
 
 
 @pytest.mark.slow  # simulates three small twins (~1 min)
