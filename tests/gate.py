@@ -9,10 +9,9 @@ on ``PYTHONPATH``), through the Hydra override ``model._target_=tests.gate.Gated
 
 Examples
 --------
->>> import numpy as np, tempfile, pathlib
->>> gate = pathlib.Path(tempfile.mkdtemp()) / "open"
->>> gate.touch()
->>> GatedMean(gate=str(gate)).fit(np.zeros((2, 1)), np.array([[0.0], [2.0]])).predict(np.zeros((1, 1)))
+>>> import numpy as np, tempfile
+>>> with tempfile.NamedTemporaryFile() as gate:                 # the gate is open: it exists
+...     GatedMean(gate=gate.name).fit(np.zeros((2, 1)), np.array([[0.0], [2.0]])).predict(np.zeros((1, 1)))
 array([[1.]])
 """
 
@@ -42,6 +41,8 @@ class GatedMean(MeanProfile):
         self.timeout_s = timeout_s
 
     def _fit(self, X: np.ndarray, A: np.ndarray) -> GatedMean:
+        if not self.gate:
+            raise ValueError("GatedMean.gate is empty: expected the path of the gate file")
         t0 = time.monotonic()
         while not Path(self.gate).exists():
             if time.monotonic() - t0 > self.timeout_s:

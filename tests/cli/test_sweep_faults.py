@@ -10,6 +10,8 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import pandas as pd
@@ -26,9 +28,28 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def _gated(tmp: Path) -> tuple[str, ...]:
-    """Overrides that make every job's fit wait until ``tmp/gate`` exists (:mod:`tests.gate`): a job is
-    caught while it runs however fast the data path is, instead of between two polls of the store."""
-    return ("experiment=baseline/mean", "model._target_=tests.gate.GatedMean", f"+model.gate={tmp / 'gate'}")
+    """Overrides that make each job's fit wait until its seed's gate file ``tmp/gate-<seed>`` exists
+    (:mod:`tests.gate`): a job is caught while it runs however fast the data path is, instead of
+    between two polls of the store; a gate left closed gives up after 300 s (the test's cleanup kills
+    the sweep's process group long before)."""
+    return ("experiment=baseline/mean", "model._target_=tests.gate.GatedMean", f"+model.gate={tmp}/gate-${{seed}}",
+            "+model.timeout_s=300")
+
+
+@contextmanager
+def _started(cmd: list[str], tmp: Path, **kw) -> Iterator[subprocess.Popen]:
+    """The command in its own process group, killed with all its workers if still there at the end."""
+    p = subprocess.Popen(cmd, cwd=tmp, env=_env(tmp), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True, **kw)
+    try:
+        yield p
+    finally:
+        try:
+            os.killpg(p.pid, signal.SIGKILL)        # the sweep if a check failed, and any orphaned worker
+        except ProcessLookupError:
+            pass
+        if p.returncode is None:
+            p.communicate()                         # reap it (the body did not)
 
 
 def _cmd(tmp: Path, *args: str) -> list[str]:
@@ -36,7 +57,8 @@ def _cmd(tmp: Path, *args: str) -> list[str]:
 
 
 def _env(tmp: Path) -> dict[str, str]:
-    return {**os.environ, "COPACC_MLRUNS": str(tmp / "mlruns"), "COLUMNS": "160", "PYTHONPATH": str(ROOT)}
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    return {**os.environ, "COPACC_MLRUNS": str(tmp / "mlruns"), "COLUMNS": "160", "PYTHONPATH": path}
 
 
 def _client(tmp: Path, monkeypatch) -> MlflowClient:
@@ -49,21 +71,28 @@ def _runs(client: MlflowClient, experiment: str):
     return [] if exp is None else client.search_runs([exp.experiment_id], max_results=1000)
 
 
-def _wait_for_running_child(tmp: Path, experiment: str, proc: subprocess.Popen, timeout: float = 600):
-    """Poll the store (read-only, from this process) until a child run of the sweep is RUNNING."""
+def _seed(run) -> int:
+    return int(next(o for o in run.data.tags["job_overrides"].split() if o.startswith("seed=")).split("=")[1])
+
+
+def _wait_for_running_child(tmp: Path, experiment: str, proc: subprocess.Popen, timeout: float = 600,
+                            min_seed: int = 0, min_finished: int = 0):
+    """Poll the store (read-only, from this process) until a child run of the sweep with a seed of at
+    least ``min_seed`` is RUNNING and at least ``min_finished`` children have FINISHED; that child."""
     client = MlflowClient(f"sqlite:///{(tmp / 'mlruns' / 'mlflow.db').as_posix()}")
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
-        assert proc.poll() is None, "the sweep ended before a job started"
+        assert proc.poll() is None, "the sweep ended before a job could be caught"
         if (tmp / "mlruns" / "mlflow.db").is_file():
             try:
-                for r in _runs(client, experiment):
-                    if r.info.status == "RUNNING" and "mlflow.parentRunId" in r.data.tags:
-                        return r
+                kids = [r for r in _runs(client, experiment) if "mlflow.parentRunId" in r.data.tags]
             except Exception:  # noqa: BLE001 - the store is being created
-                pass
+                kids = []
+            running = [r for r in kids if r.info.status == "RUNNING" and _seed(r) >= min_seed]
+            if running and sum(r.info.status == "FINISHED" for r in kids) >= min_finished:
+                return running[0]
         time.sleep(0.5)
-    raise AssertionError("no job started")
+    raise AssertionError("no job was caught running")
 
 
 def test_two_sweeps_started_at_once_keep_their_own_parents_and_jobs(tmp_path, monkeypatch) -> None:
@@ -90,17 +119,18 @@ def test_two_sweeps_started_at_once_keep_their_own_parents_and_jobs(tmp_path, mo
 
 
 def test_a_killed_worker_loses_nothing_and_a_rerun_completes_the_sweep(tmp_path, monkeypatch) -> None:
-    """8 jobs on 2 joblib workers, cold cache; one worker is killed with SIGKILL while a job waits at the
-    gate; then the gate opens and the sweep goes on (or is aborted) without the victim."""
+    """8 jobs on 2 joblib workers, cold cache. Seeds 0-3 find their gates open and finish; seeds 4-7
+    wait at theirs. A worker is killed with SIGKILL while its job waits, then every gate opens."""
     args = (*_gated(tmp_path), "seed=0,1,2,3,4,5,6,7", "protocol=cv", "protocol.n_folds=3",
             "protocol.n_repeats=1", "experiment_name=chaos", "hydra/launcher=joblib", "hydra.launcher.n_jobs=2")
-    p = subprocess.Popen(_cmd(tmp_path, *args), cwd=tmp_path, env=_env(tmp_path), stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    victim = _wait_for_running_child(tmp_path, "chaos", p)
-    pid = int(victim.data.tags[tracking.TAG_PROCESS].split(":")[2])
-    os.kill(pid, signal.SIGKILL)
-    (tmp_path / "gate").touch()
-    out, err = p.communicate(timeout=1200)
+    for seed in range(4):
+        (tmp_path / f"gate-{seed}").touch()
+    with _started(_cmd(tmp_path, *args), tmp_path) as p:
+        victim = _wait_for_running_child(tmp_path, "chaos", p, min_seed=4, min_finished=2)
+        os.kill(int(victim.data.tags[tracking.TAG_PROCESS].split(":")[2]), signal.SIGKILL)
+        for seed in range(4, 8):
+            (tmp_path / f"gate-{seed}").touch()
+        out, err = p.communicate(timeout=1200)
     log = out + err
     assert p.returncode != 0                       # the sweep was aborted, and says so
     client = _client(tmp_path, monkeypatch)
@@ -119,7 +149,7 @@ def test_a_killed_worker_loses_nothing_and_a_rerun_completes_the_sweep(tmp_path,
     assert n["n_finished"] == sum(k.info.status == "FINISHED" for k in kids)
     assert n["n_killed"] == sum(k.info.status == "KILLED" for k in kids) >= 1
     assert n["n_finished"] + n["n_reused"] + n["n_failed"] + n["n_killed"] + n["n_not_finished"] + n["n_never_ran"] == 8
-    assert n["n_finished"] < 8
+    assert 2 <= n["n_finished"] < 8                # the open gates' jobs finished before the kill
     jobs = pd.read_csv(tracking.download_artifact(parent.info.run_id, "tables/jobs.csv", tmp_path / "dl"))
     assert "KILLED" in set(jobs["status"])
     assert "killed" in log and "sweep: parent run" in log
@@ -128,11 +158,8 @@ def test_a_killed_worker_loses_nothing_and_a_rerun_completes_the_sweep(tmp_path,
                             "test/override/mse"], cwd=tmp_path, env=_env(tmp_path), capture_output=True, text=True,
                            timeout=600)
     text = board.stdout + board.stderr
-    if n["n_finished"]:
-        assert board.returncode == 0, text[-2000:]
-        assert text.count("NOT FINISHED (KILLED)") == n["n_killed"]
-    else:
-        assert "no FINISHED run" in text and "KILLED" in text
+    assert board.returncode == 0, text[-2000:]
+    assert text.count("NOT FINISHED (KILLED)") == n["n_killed"]
     # the same command again: the finished jobs are reused, the others run; nothing is left undone
     again = subprocess.run(_cmd(tmp_path, *args), cwd=tmp_path, env=_env(tmp_path), capture_output=True, text=True,
                            timeout=1500)
@@ -147,11 +174,10 @@ def test_a_killed_worker_loses_nothing_and_a_rerun_completes_the_sweep(tmp_path,
 
 def test_sigterm_to_a_sweep_ends_it_and_its_running_job_killed(tmp_path, monkeypatch) -> None:
     args = (*_gated(tmp_path), "seed=0,1", "protocol=cv", "protocol.n_folds=3", "protocol.n_repeats=1")
-    p = subprocess.Popen(_cmd(tmp_path, *args, "experiment_name=term"), cwd=tmp_path, env=_env(tmp_path),
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    child = _wait_for_running_child(tmp_path, "term", p)
-    p.send_signal(signal.SIGTERM)
-    out, err = p.communicate(timeout=600)
+    with _started(_cmd(tmp_path, *args, "experiment_name=term"), tmp_path) as p:
+        child = _wait_for_running_child(tmp_path, "term", p)              # at its closed gate
+        p.send_signal(signal.SIGTERM)
+        out, err = p.communicate(timeout=600)
     assert p.returncode != 0
     client = _client(tmp_path, monkeypatch)
     run = client.get_run(child.info.run_id)
@@ -164,21 +190,20 @@ def test_sigterm_to_a_sweep_ends_it_and_its_running_job_killed(tmp_path, monkeyp
 def test_sigterm_to_a_training_run_ends_it_killed(tmp_path, monkeypatch) -> None:
     cmd = [sys.executable, "-m", "copacc.cli.train", f"cache_dir={tmp_path}/cache", *DATA,
            *_gated(tmp_path), "experiment_name=single"]
-    p = subprocess.Popen(cmd, cwd=tmp_path, env=_env(tmp_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
     client = MlflowClient(f"sqlite:///{(tmp_path / 'mlruns' / 'mlflow.db').as_posix()}")
-    t0 = time.monotonic()
-    run = None
-    while run is None and time.monotonic() - t0 < 600:
-        assert p.poll() is None, p.communicate()[1][-2000:]
-        try:
-            run = next((r for r in _runs(client, "single") if r.info.status == "RUNNING"), None)
-        except Exception:  # noqa: BLE001 - the store is being created
-            pass
-        time.sleep(0.5)
-    assert run is not None
-    p.send_signal(signal.SIGTERM)
-    out, err = p.communicate(timeout=300)
+    with _started(cmd, tmp_path) as p:
+        t0 = time.monotonic()
+        run = None
+        while run is None and time.monotonic() - t0 < 600:
+            assert p.poll() is None, p.communicate()[1][-2000:]
+            try:
+                run = next((r for r in _runs(client, "single") if r.info.status == "RUNNING"), None)
+            except Exception:  # noqa: BLE001 - the store is being created
+                pass
+            time.sleep(0.5)
+        assert run is not None
+        p.send_signal(signal.SIGTERM)                                      # while it waits at its gate
+        out, err = p.communicate(timeout=300)
     assert p.returncode == 128 + signal.SIGTERM, err[-2000:]
     assert "the run ended KILLED (killed_by=SIGTERM)" in out + err
     r = _client(tmp_path, monkeypatch).get_run(run.info.run_id)
