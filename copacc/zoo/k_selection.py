@@ -24,10 +24,13 @@ Every selector is a scikit-learn estimator: ``fit(A (N, L)) -> self`` sets ``k_`
 
 **Fleets.** The exact silhouette costs O(N²) time (every pair of profiles). With ``sample_size=n``
 the two silhouette selectors cluster all N profiles but score each K's labels on the same n events,
-drawn once without replacement (seed ``random_state``): O(n²) per K, whatever N. The mean silhouette
-of a uniform sample is an estimate of the whole one whose error shrinks as 1/sqrt(n);
-``tests/zoo/test_k_selection.py`` checks that the sampled curve selects the exact K and stays within
-0.02 of the exact scores where both run. ``sample_size=None`` (the default, and the paper's) is exact.
+drawn once without replacement (seed ``random_state``), each event's mean distances taken to the other
+sampled events only (as scikit-learn's ``silhouette_score(sample_size=...)`` does): the scoring costs
+O(n²) per K, whatever N. The clustering still sees all N — O(N²) for plain Ward, about O(N) for
+``minibatch_ward``, the clusterer for fleets. The sampled mean silhouette estimates the whole one with
+an error that shrinks as 1/sqrt(n); ``tests/zoo/test_k_selection.py`` checks that the sampled curve
+selects the exact K and stays within 0.02 of the exact scores where both run.
+``sample_size=None`` (the default, and the paper's) is exact.
 
 Examples
 --------
@@ -96,11 +99,11 @@ def silhouette_sample(n: int, sample_size: int | None, random_state: int | None)
     >>> len(silhouette_sample(10_000, 500, 0)), len(set(silhouette_sample(10_000, 500, 0)))
     (500, 500)
     """
+    check_random_state_param(random_state)
     if sample_size is None:
         return None
     if not (isinstance(sample_size, numbers.Integral) and not isinstance(sample_size, bool) and sample_size >= 2):
-        raise ValueError(f"k_selection: sample_size = {sample_size!r} is invalid: expected None or an integer >= 2")
-    check_random_state_param(random_state)
+        raise ValueError(f"k_selection.sample_size = {sample_size!r} is invalid: expected None or an integer >= 2")
     if sample_size >= n:
         return None
     return np.sort(np.random.default_rng(random_state).choice(n, size=int(sample_size), replace=False))
@@ -124,10 +127,14 @@ def silhouette_curve(A: np.ndarray, k_min: int, k_max: int, clusterer: object | 
     """
     A = np.asarray(A, float)                                     # (N, L)
     base = clusterer if clusterer is not None else AgglomerativeClusterer()
+    ks = k_range(len(A), k_min, k_max)
     idx = silhouette_sample(len(A), sample_size, random_state)   # (n,) or None
+    if idx is not None and len(idx) <= ks[-1]:
+        raise ValueError(f"k_selection.sample_size = {sample_size} is invalid: the silhouette of K clusters needs "
+                         f"more than K events; expected an integer > {ks[-1]} (the largest K evaluated)")
     scored = A if idx is None else A[idx]                        # (n, L)
     out = {}
-    for k in k_range(len(A), k_min, k_max):
+    for k in ks:
         lab = clone(base).set_params(n_clusters=k).fit(A).labels_
         lab = lab if idx is None else lab[idx]
         out[k] = float(silhouette_score(scored, lab)) if len(np.unique(lab)) > 1 else -1.0

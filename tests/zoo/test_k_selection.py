@@ -178,7 +178,9 @@ def test_a_sampled_silhouette_is_the_exact_one_on_its_sample_and_selects_the_exa
 
 
 @pytest.mark.parametrize("kw, match", [({"sample_size": 1}, "sample_size = 1"), ({"sample_size": 2.5}, "sample_size"),
-                                       ({"sample_size": 10, "random_state": -1}, "random_state")])
+                                       ({"sample_size": 10, "random_state": -1}, "random_state"),
+                                       ({"random_state": -1}, "random_state"),
+                                       ({"sample_size": 8}, r"sample_size = 8 .* expected an integer > 8")])
 def test_a_bad_sample_size_or_seed_is_a_value_error(kw: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         SilhouetteStability(**kw).fit(blobs())
