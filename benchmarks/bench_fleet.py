@@ -298,8 +298,9 @@ def k_selection_stages(A: np.ndarray, data: str, args: argparse.Namespace, rows:
     with measured(rows, "k_selection", "serial", data, n, **extra) as row:
         sampled.fit(A)
         row["note"] = (f"silhouette_stability K = {sampled.k_}, silhouettes on "
-                       f"{min(n, int(args.kselect_sample)):,} sampled events")
-    if exact is not None:
+                       + (f"{int(args.kselect_sample):,} sampled events" if n > args.kselect_sample
+                          else "all events (N <= --kselect-sample: exact)"))
+    if exact is not None and hasattr(sampled, "scores_"):        # both ran
         gap = max(abs(sampled.scores_[k] - exact.scores_[k]) for k in exact.scores_)
         row["note"] += f" (exact K = {exact.k_}, max |Δ silhouette| = {gap:.3f})"
 

@@ -1,4 +1,4 @@
-"""Profile: where the twin's and the EventSet build's time goes, stage by stage (cProfile, one process).
+"""Profile: where the twin's, the EventSet build's and a warm run's time goes, stage by stage (cProfile).
 
     python benchmarks/bench_profile.py                   # 2 fleet drivers (446 events), printed
     python benchmarks/bench_profile.py --drivers 4 --readme   # also docs/scale.md block gen:bench-profile
@@ -11,6 +11,10 @@ time of the function that does it (a stage nested in another is listed under it,
 part do not add to 100 %); ``other`` is the rest of the part's wall time. cProfile's own overhead
 inflates call-heavy code, so the shares are more trustworthy than the absolute times, which
 ``benchmarks/bench_datapath.py`` measures without a profiler.
+
+The warm run is ``python -m copacc.cli.train experiment=paper reuse=false`` on cached data (a first
+run fills a temporary cache), profiled in a fresh process under ``python -m cProfile``; its ``other``
+row is what no stage covers: Python's start-up and the imports, Hydra's composition, the report.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 from typing import Any
+from unittest import mock
 
 from _results import markdown
 
@@ -47,7 +52,21 @@ STAGES = (
     ("build", "events", "copacc.data.build", "events_from_frame", "modes, features, profiles of a trip's events"),
     ("build", "  of which context features", "copacc.data.features", "context_features", "the 11 context features"),
     ("build", "  of which mode", "copacc.data.events", "classify_mode", "the event's mode from the ACC state"),
+    ("warm run", "load the cached EventSet", "copacc.run.data", "get_eventset", "the data set and EventSet from the cache"),
+    ("warm run", "start / end the MLflow run", "copacc.tracking.runs", "start_run", "the store, the run, its tags"),
+    ("warm run", "log the dataset", "copacc.tracking.runs", "log_dataset", "the EventSet table as an MLflow dataset"),
+    ("warm run", "the protocol", "copacc.evaluate.protocol", "run_protocol", "the paper's split: fit, predict, score"),
+    ("warm run", "  of which the hybrid's fit", "copacc.zoo.pipeline", "_fit", "clustering, K, classifier, decoder"),
+    ("warm run", "  of which the CNN decoder", "copacc.zoo.decoders", "_fit", "the residual decoder's training (torch)"),
+    ("warm run", "  of which the nested classifier CV", "copacc.evaluate.protocol", "_nested_classifier_cv",
+     "the classifier's 5-fold CV in the training part"),
+    ("warm run", "figures", "copacc.run.train", "_figures", "7 matplotlib figures, logged"),
+    ("warm run", "tables", "copacc.tracking.artifacts", "log_table", "predictions, profiles, folds, SHAP"),
+    ("warm run", "log the model and reload it", "copacc.run.train", "_log_model_checked",
+     "MLflow pyfunc model, reloaded and checked"),
 )
+#: the warm run profiled: the paper's run on cached data (``make run`` once the cache is filled)
+WARM = ("experiment=paper", "reuse=false", "progress=false")
 
 
 class _Sequential:
@@ -66,8 +85,9 @@ class _Sequential:
         return list(map(fn, *iterables))
 
 
-def profiled(fn: Any) -> tuple[Any, float, pstats.Stats]:
-    prof = cProfile.Profile()
+def profiled(fn: Any, timer: Any = None) -> tuple[Any, float, pstats.Stats]:
+    """``fn()`` under cProfile (``timer``: a clock of integer seconds, default the profiler's own); (value, wall s, stats)."""
+    prof = cProfile.Profile() if timer is None else cProfile.Profile(timer, 1.0)   # integer ticks of 1 s
     t = time.perf_counter()
     prof.enable()
     try:
@@ -104,19 +124,16 @@ def profile(drivers: int, workdir: Path) -> tuple[list[dict[str, Any]], int]:
     from copacc.data.twin.dataset import simulate_dataset
     cfg = fleet_config(drivers)
     simulate_dataset(fleet_config(1), 99, workdir / "warm", n_jobs=1, progress=False)   # numba: compile / load
-    pool = concurrent.futures.ThreadPoolExecutor
-    concurrent.futures.ThreadPoolExecutor = _Sequential      # the trip writer's pool, looked up at call time
-    try:
+    # the trip writer's pool, looked up at call time: one thread, so that cProfile sees its work
+    with mock.patch.object(concurrent.futures, "ThreadPoolExecutor", _Sequential):
         ds, twin_s, twin = profiled(lambda: simulate_dataset(cfg, 0, workdir / "fleet", n_jobs=1, progress=False))
-    finally:
-        concurrent.futures.ThreadPoolExecutor = pool
     out = workdir / "fleet"
     (es, _), build_s, build = profiled(lambda: build_eventset(out / "logs", out / "annotations.csv",
                                                                trips=out / "trips.csv", progress=False))
     n = len(ds.events)
     walls, stats = {"twin": twin_s, "build": build_s}, {"twin": twin, "build": build}
     rows = []
-    for part in ("twin", "build"):
+    for part in walls:
         top = 0.0
         for p, stage, module, name, what in STAGES:
             if p != part:
@@ -131,8 +148,39 @@ def profile(drivers: int, workdir: Path) -> tuple[list[dict[str, Any]], int]:
     return rows, n
 
 
-def _row(part: str, stage: str, s: float, wall: float, n: int, what: str) -> dict[str, Any]:
-    return {"part": part, "stage": stage, "s": f"{s:.2f}", "ms/event": f"{1e3 * s / n:.2f}",
+def warm_run(workdir: Path) -> tuple[list[dict[str, Any]], float]:
+    """Profile ``python -m copacc.cli.train experiment=paper reuse=false`` on cached data, in a fresh
+    process (a first, unprofiled run fills the cache); (rows, wall time of the process)."""
+    import sys
+    env = {**os.environ, "COPACC_MLRUNS": str(workdir / "mlruns")}
+    args = [*WARM, f"cache_dir={workdir / 'cache'}", f"hydra.run.dir={workdir / 'run'}"]
+    _run([sys.executable, "-m", "copacc.cli.train", *args], env)                    # fills the cache
+    prof = workdir / "warm.prof"
+    t = time.perf_counter()
+    _run([sys.executable, "-m", "cProfile", "-o", str(prof), "-m", "copacc.cli.train", *args], env)
+    wall = time.perf_counter() - t
+    stats = pstats.Stats(str(prof))
+    rows, top = [], 0.0
+    for p, stage, module, name, what in STAGES:
+        if p == "warm run":
+            s = cumulative(stats, module, name)
+            top += 0.0 if stage.startswith(" ") else s
+            rows.append(_row(p, stage, s, wall, None, what))
+    rows.append(_row("warm run", "other", max(wall - top, 0.0), wall, None,
+                     "Python start-up, imports (torch, sklearn, mlflow, …), Hydra, the report"))
+    rows.append(_row("warm run", "total", wall, wall, None, "the process, profiled"))
+    return rows, wall
+
+
+def _run(cmd: list[str], env: dict[str, str]) -> None:
+    import subprocess
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd)} exited with {r.returncode}:\n{r.stderr[-3000:]}")
+
+
+def _row(part: str, stage: str, s: float, wall: float, n: int | None, what: str) -> dict[str, Any]:
+    return {"part": part, "stage": stage, "s": f"{s:.2f}", "ms/event": "" if n is None else f"{1e3 * s / n:.2f}",
             "share": f"{100 * s / wall:.0f} %", "what": what}
 
 
@@ -140,24 +188,30 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--drivers", type=int, default=2, help="fleet drivers (223 events each)")
     ap.add_argument("--readme", action="store_true", help="write docs/scale.md's gen:bench-profile block")
+    ap.add_argument("--no-warm", action="store_true", help="skip the warm run's profile")
     args = ap.parse_args(argv)
+    if args.drivers < 1:
+        ap.error(f"--drivers {args.drivers}: expected an integer >= 1")
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     logging.getLogger("copacc").setLevel(logging.ERROR)
     workdir = Path(tempfile.mkdtemp(prefix="copacc-profile-"))
     try:
         rows, n = profile(args.drivers, workdir)
+        if not args.no_warm:
+            rows += warm_run(workdir)[0]
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
     load = os.getloadavg()[0]
     table = markdown(rows)
     print(table)
     if args.readme:
-        import sys
-        sys.path.insert(0, str(ROOT))
         from copacc.run.docs import write_block
-        body = (f"Profiled by `python benchmarks/bench_profile.py --drivers {args.drivers} --readme` on "
-                f"{time.strftime('%Y-%m-%d')} ({os.cpu_count()} cores, load {load:.2f} at the end; cProfile, "
-                f"one process, the trip writer sequential; the twin in fleet mode):\n\n{table}")
+        flags = f"--drivers {args.drivers}" + (" --no-warm" if args.no_warm else "")
+        warm = "" if args.no_warm else (f"; the warm run: `python -m copacc.cli.train {' '.join(WARM)}` on cached "
+                                        f"data under `python -m cProfile`")
+        body = (f"Profiled by `python benchmarks/bench_profile.py {flags} --readme` on {time.strftime('%Y-%m-%d')} "
+                f"({os.cpu_count()} cores, load {load:.2f} at the end; cProfile, one process, the trip writer "
+                f"sequential; the twin in fleet mode{warm}):\n\n{table}")
         write_block(ROOT / "docs" / "scale.md", "bench-profile", body)
     return rows
 

@@ -117,6 +117,11 @@ def test_stages_over_their_limits_are_skipped_with_the_reason(bf) -> None:
     assert by["cluster ward"]["note"].startswith("skipped: condensed distance matrix 8.94e-05 GB > --ward-max-gb")
     assert by["k_selection exact"]["note"] == "skipped: silhouette is O(N²) time; N > --kselect-max 100"
     assert by["k_selection"]["note"] == "silhouette_stability K = 2, silhouettes on 100 sampled events"
+    rows = []
+    bf.fit_stages(X, A, "resampled", args(kselect_sample=1000), rows)
+    assert {r["stage"]: r for r in rows}["k_selection"]["note"].startswith(
+        "silhouette_stability K = 2, silhouettes on all events (N <= --kselect-sample: exact) (exact K = 2, "
+        "max |Δ silhouette| = 0.000)")
     assert by["cluster minibatch_ward"].get("ari_vs_ward") is None
     assert by["cluster minibatch_ward"]["note"] == "150 leaves (N <= n_leaves: plain Ward)"   # the config's 1000
 
@@ -163,7 +168,7 @@ def test_exponents_over_the_large_sizes_only(bf) -> None:
     rows = [{"stage": "build", "backend": "dask", "n_events": n, "wall_s": w}
             for n, w in ((100, 50.0), (1000, 10.0), (10_000, 100.0))]        # start-up cost at the smallest size
     bf.add_exponents(rows)
-    assert rows[0]["exponent"] < 0.7
+    assert rows[0]["exponent"] == 0.15                  # the least-squares slope of the three points: 0.1505
     bf.add_exponents(rows, n_min=1000)
     assert [r["exponent"] for r in rows] == [1.0, 1.0, 1.0]
 

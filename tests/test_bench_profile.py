@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import importlib
 import sys
-import time
 
 import pytest
 
@@ -23,8 +22,12 @@ def bp():
         sys.path.remove(str(BENCH))
 
 
+#: a fake clock for the profiler (integer ticks of 1 s): only _inner advances it, one tick a call
+CLOCK = [0]
+
+
 def _inner() -> None:
-    time.sleep(0.05)
+    CLOCK[0] += 1
 
 
 def _outer() -> None:
@@ -33,10 +36,9 @@ def _outer() -> None:
 
 
 def test_cumulative_is_the_time_of_the_function_and_its_callees(bp) -> None:
-    _, wall, stats = bp.profiled(_outer)
-    inner = bp.cumulative(stats, "tests.test_bench_profile", "_inner")
-    outer = bp.cumulative(stats, "tests.test_bench_profile", "_outer")
-    assert 0.1 <= inner <= outer <= wall
+    _, _, stats = bp.profiled(_outer, timer=lambda: CLOCK[0])
+    assert bp.cumulative(stats, "tests.test_bench_profile", "_inner") == 2.0        # both calls
+    assert bp.cumulative(stats, "tests.test_bench_profile", "_outer") == 2.0        # its callees' time
     with pytest.raises(LookupError, match="no call of _nowhere of tests.test_bench_profile"):
         bp.cumulative(stats, "tests.test_bench_profile", "_nowhere")
 

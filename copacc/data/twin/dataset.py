@@ -251,8 +251,7 @@ def drivers_per_task(cfg: TwinConfig, policy: AccReferencePolicy | None = None) 
     The NumPy loop (an ACC reference ``policy``, or the kernel switched off) steps its episodes
     together, so drivers are grouped up to ``twin.sim.batch_episodes`` episodes. The compiled loop
     steps one episode at a time: a group buys it nothing and costs memory (every episode's 100 Hz
-    state is kept until its trip is written, ~1.5 GB for 2,048 episodes), so each driver is its own
-    task. The files do not depend on the grouping (``tests/data/twin/test_reproducibility.py``).
+    state is kept until its trip is written), so each driver is its own task. The files do not depend on the grouping (``tests/data/twin/test_reproducibility.py``).
 
     Examples
     --------
