@@ -19,6 +19,7 @@ import pytest
 from mlflow import MlflowClient
 
 from copacc import tracking
+from copacc.locks import file_lock
 from tests.helpers import DATA
 
 pytestmark = pytest.mark.slow
@@ -71,6 +72,19 @@ def _runs(client: MlflowClient, experiment: str):
     return [] if exp is None else client.search_runs([exp.experiment_id], max_results=1000)
 
 
+def _reader(tmp: Path) -> MlflowClient | None:
+    """A client of the sweep's store once its database file exists (else None), opened under the store's
+    setup lock (the file :func:`copacc.tracking.setup` holds while the first job creates the tables):
+    this process never runs MLflow's table creation while a job of the sweep is running it."""
+    db = tmp / "mlruns" / "mlflow.db"
+    if not db.is_file():
+        return None
+    with file_lock(tmp / "mlruns" / ".copacc-setup.lock"):
+        client = MlflowClient(f"sqlite:///{db.as_posix()}")
+        client.search_experiments()                  # the store opened (and cached) with its tables made
+    return client
+
+
 def _seed(run) -> int:
     return int(next(o for o in run.data.tags["job_overrides"].split() if o.startswith("seed=")).split("=")[1])
 
@@ -79,15 +93,13 @@ def _wait_for_running_child(tmp: Path, experiment: str, proc: subprocess.Popen, 
                             min_seed: int = 0, min_finished: int = 0):
     """Poll the store (read-only, from this process) until a child run of the sweep with a seed of at
     least ``min_seed`` is RUNNING and at least ``min_finished`` children have FINISHED; that child."""
-    client = MlflowClient(f"sqlite:///{(tmp / 'mlruns' / 'mlflow.db').as_posix()}")
+    client = None
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout:
         assert proc.poll() is None, "the sweep ended before a job could be caught"
-        if (tmp / "mlruns" / "mlflow.db").is_file():
-            try:
-                kids = [r for r in _runs(client, experiment) if "mlflow.parentRunId" in r.data.tags]
-            except Exception:  # noqa: BLE001 - the store is being created
-                kids = []
+        client = client or _reader(tmp)
+        if client is not None:
+            kids = [r for r in _runs(client, experiment) if "mlflow.parentRunId" in r.data.tags]
             running = [r for r in kids if r.info.status == "RUNNING" and _seed(r) >= min_seed]
             if running and sum(r.info.status == "FINISHED" for r in kids) >= min_finished:
                 return running[0]
@@ -190,16 +202,15 @@ def test_sigterm_to_a_sweep_ends_it_and_its_running_job_killed(tmp_path, monkeyp
 def test_sigterm_to_a_training_run_ends_it_killed(tmp_path, monkeypatch) -> None:
     cmd = [sys.executable, "-m", "copacc.cli.train", f"cache_dir={tmp_path}/cache", *DATA,
            *_gated(tmp_path), "experiment_name=single"]
-    client = MlflowClient(f"sqlite:///{(tmp_path / 'mlruns' / 'mlflow.db').as_posix()}")
+    client = None
     with _started(cmd, tmp_path) as p:
         t0 = time.monotonic()
         run = None
         while run is None and time.monotonic() - t0 < 600:
             assert p.poll() is None, p.communicate()[1][-2000:]
-            try:
+            client = client or _reader(tmp_path)
+            if client is not None:
                 run = next((r for r in _runs(client, "single") if r.info.status == "RUNNING"), None)
-            except Exception:  # noqa: BLE001 - the store is being created
-                pass
             time.sleep(0.5)
         assert run is not None
         p.send_signal(signal.SIGTERM)                                      # while it waits at its gate
