@@ -5,7 +5,12 @@ Test modules import these from here (never from one another).
 
 from __future__ import annotations
 
+import importlib
+import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pandas as pd
@@ -69,3 +74,18 @@ def write_car_log(path: Path, duration: float = 60.0, rate: float = 20.0, gap: t
 def write_annotations(path: Path, rows: list[tuple[str, int, float, float]]) -> Path:
     pd.DataFrame(rows, columns=["trip", "event", "t0", "t_end"]).to_csv(path, index=False)
     return path
+
+
+# --- benchmark scripts --------------------------------------------------------------------------
+BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@contextmanager
+def benchmark_module(name: str) -> Iterator[ModuleType]:
+    """The script ``benchmarks/<name>.py`` as a module (it imports its sibling ``_results``, so
+    benchmarks/ is on the path while the block runs)."""
+    sys.path.insert(0, str(BENCH))
+    try:
+        yield importlib.import_module(name)
+    finally:
+        sys.path.remove(str(BENCH))

@@ -4,28 +4,20 @@ the table's columns, row counts and invariants (exponents finite, ARI in [-1, 1]
 from __future__ import annotations
 
 import argparse
-import importlib
 import math
-import sys
 
 import numpy as np
 import pytest
 
-from tests.conftest import ROOT
-from tests.helpers import families
+from tests.helpers import benchmark_module, families
 
-BENCH = ROOT / "benchmarks"
 FIT_STAGES = ["cluster ward", "cluster minibatch_ward", "k_selection exact", "k_selection", "hybrid fit"]
 
 
 @pytest.fixture(scope="module")
 def bf():
-    """The benchmark module (it imports its sibling ``_results``, so benchmarks/ goes on the path)."""
-    sys.path.insert(0, str(BENCH))
-    try:
-        yield importlib.import_module("bench_fleet")
-    finally:
-        sys.path.remove(str(BENCH))
+    with benchmark_module("bench_fleet") as module:
+        yield module
 
 
 def args(**kw) -> argparse.Namespace:

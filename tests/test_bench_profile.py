@@ -4,22 +4,16 @@ profile never saw (a renamed stage must fail, not print 0 s); every stage names 
 from __future__ import annotations
 
 import importlib
-import sys
 
 import pytest
 
-from tests.conftest import ROOT
-
-BENCH = ROOT / "benchmarks"
+from tests.helpers import benchmark_module
 
 
 @pytest.fixture(scope="module")
 def bp():
-    sys.path.insert(0, str(BENCH))
-    try:
-        yield importlib.import_module("bench_profile")
-    finally:
-        sys.path.remove(str(BENCH))
+    with benchmark_module("bench_profile") as module:
+        yield module
 
 
 #: a fake clock for the profiler (integer ticks of 1 s): only _inner advances it, one tick a call
