@@ -9,3 +9,4 @@ memory_limit: auto
 progress: true
 allowed_failures: 0      # re-runs of a task whose worker process died (0: it fails at once, KilledWorker);
                          # a cluster at `address` keeps its scheduler's distributed.scheduler.allowed-failures
+malloc_trim_threshold: null   # glibc's adaptive default in the local workers (Dask's 65536 made the build 2.7x slower)

@@ -7,3 +7,4 @@ threads_per_worker: 1
 memory_limit: auto
 progress: true
 allowed_failures: 0      # (no cluster: a task that kills this process ends the job)
+malloc_trim_threshold: null   # (no cluster: this process keeps the malloc it was started with)

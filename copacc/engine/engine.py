@@ -121,7 +121,7 @@ class Engine:
 
     def __init__(self, backend: str = "dask", address: str | None = None, n_workers: int = 2,
                  threads_per_worker: int = 1, memory_limit: str = "auto", progress: bool = True,
-                 allowed_failures: int = 0) -> None:
+                 allowed_failures: int = 0, malloc_trim_threshold: int | None = None) -> None:
         self.backend = backend
         self.address = address
         self.n_workers = n_workers
@@ -129,6 +129,7 @@ class Engine:
         self.memory_limit = memory_limit
         self.progress = progress
         self.allowed_failures = allowed_failures
+        self.malloc_trim_threshold = malloc_trim_threshold
 
     # -- lifecycle ------------------------------------------------------------------------
     def _check(self) -> None:
@@ -142,6 +143,10 @@ class Engine:
                 or self.allowed_failures < 0:
             raise ValueError(f"config key 'engine.allowed_failures': {self.allowed_failures!r}, expected an integer "
                              ">= 0 (the re-runs of a task whose worker died)")
+        m = self.malloc_trim_threshold
+        if m is not None and (not isinstance(m, int) or isinstance(m, bool) or m < 0):
+            raise ValueError(f"config key 'engine.malloc_trim_threshold': {m!r}, expected null (glibc's adaptive "
+                             "default) or an integer >= 0 (bytes)")
 
     def __enter__(self) -> Engine:
         self._check()
@@ -157,10 +162,15 @@ class Engine:
                 _log.info("engine: Dask cluster at %s (%d workers)", self.address, len(self.client_.scheduler_info()["workers"]))
                 self._check_remote_retries()
             else:
-                self.cluster_ = LocalCluster(n_workers=self.n_workers, threads_per_worker=self.threads_per_worker,
-                                             processes=True, memory_limit=self.memory_limit, dashboard_address=None,
-                                             silence_logs=logging.ERROR,
-                                             scheduler_kwargs={"allowed_failures": self.allowed_failures})
+                import dask
+                # the nannies read the variables they set before spawning a worker when they are made,
+                # restarts included; None unsets Dask's 65536 (see malloc_trim_threshold)
+                trim = None if self.malloc_trim_threshold is None else str(self.malloc_trim_threshold)
+                with dask.config.set({"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": trim}):
+                    self.cluster_ = LocalCluster(
+                        n_workers=self.n_workers, threads_per_worker=self.threads_per_worker, processes=True,
+                        memory_limit=self.memory_limit, dashboard_address=None, silence_logs=logging.ERROR,
+                        scheduler_kwargs={"allowed_failures": self.allowed_failures})
                 self.client_ = Client(self.cluster_)
                 _log.info("engine: local Dask cluster, %d worker processes", self.n_workers)
         return self

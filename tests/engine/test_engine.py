@@ -63,6 +63,23 @@ def test_local_dask_cluster_gives_the_serial_results() -> None:
     assert len(set(pids.values())) == 2 and os.getpid() not in pids.values()
 
 
+def _trim_env() -> str | None:
+    return os.environ.get("MALLOC_TRIM_THRESHOLD_")
+
+
+@pytest.mark.slow   # two local Dask clusters
+def test_local_workers_keep_glibcs_malloc_unless_a_trim_threshold_is_asked(monkeypatch) -> None:
+    """Dask's nannies set MALLOC_TRIM_THRESHOLD_=65536 in every worker they spawn (and in this process's
+    environment), which made the twin 1.4x and the build 2.7x slower: the engine unsets it, and sets
+    the value asked for."""
+    monkeypatch.delenv("MALLOC_TRIM_THRESHOLD_", raising=False)
+    with Engine(backend="dask", n_workers=1, progress=False) as eng:
+        assert set(eng.client_.run(_trim_env).values()) == {None}
+    assert _trim_env() is None                          # nor left in this process for what it starts next
+    with Engine(backend="dask", n_workers=1, progress=False, malloc_trim_threshold=65536) as eng:
+        assert set(eng.client_.run(_trim_env).values()) == {"65536"}
+
+
 @pytest.mark.slow   # a local Dask cluster
 def test_a_dead_worker_fails_its_task_and_the_others_finish(tmp_path) -> None:
     """The task that kills its worker is attempted once (engine.allowed_failures: 0, the default): Dask's
@@ -98,6 +115,8 @@ def test_engine_config_errors_name_the_key() -> None:
         Engine(n_workers=0).__enter__()
     with pytest.raises(ValueError, match="'engine.allowed_failures': -1, expected an integer >= 0"):
         Engine(allowed_failures=-1).__enter__()
+    with pytest.raises(ValueError, match="'engine.malloc_trim_threshold': 'low', expected null"):
+        Engine(malloc_trim_threshold="low").__enter__()
     with Engine(backend="serial", progress=False) as eng, pytest.raises(ValueError, match="unique keys"):
         eng.map(_square_or_fail, [1, 2], keys=["a", "a"])
 
