@@ -11,15 +11,16 @@ _WHERE = {
     # clusterers
     "AgglomerativeClusterer": "clustering", "KMeansClusterer": "clustering", "GaussianMixtureClusterer": "clustering",
     "TslearnKMeansClusterer": "ts_clustering", "KShapeClusterer": "ts_clustering", "SktimeClusterer": "ts_clustering",
+    "MiniBatchWardClusterer": "scalable_ward",
     # K selection
     "SilhouetteStability": "k_selection", "BestSilhouette": "k_selection", "BicSelection": "k_selection",
-    "FixedK": "k_selection",
+    "FixedK": "k_selection", "GapStatistic": "k_selection",
     # classifiers
     "ScaledLogisticRegression": "classifiers", "ScaledKNeighborsClassifier": "classifiers",
     "WindowRocketClassifier": "classifiers",
     # residual decoders
     "CentroidDecoder": "basic_decoders", "RidgeDecoder": "basic_decoders", "KnnDecoder": "basic_decoders",
-    "MlpDecoder": "basic_decoders", "Cnn1dDecoder": "decoders",
+    "MlpDecoder": "basic_decoders", "Cnn1dDecoder": "decoders", "GprDecoder": "gp_decoder",
     # ProfilePredictors
     "BaseProfilePredictor": "base", "HybridProfilePredictor": "pipeline", "MeanProfile": "end_to_end",
     "RidgeProfile": "end_to_end", "KnnProfile": "end_to_end", "GprProfile": "probabilistic",

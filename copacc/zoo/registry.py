@@ -37,7 +37,7 @@ from importlib import import_module
 from pathlib import Path
 from typing import Any
 
-__all__ = ["Component", "REGISTRY", "SLOTS", "build_registry", "components", "get", "config_path"]
+__all__ = ["Component", "REGISTRY", "SLOTS", "build_registry", "components", "get", "config_path", "registry_tags"]
 
 SLOTS = ("clusterer", "k_selection", "classifier", "decoder", "predictor")
 
@@ -114,10 +114,19 @@ def build_registry(conf_dir: Path | None = None) -> tuple[Component, ...]:
 REGISTRY: tuple[Component, ...] = build_registry()
 
 
+def registry_tags() -> dict[str, tuple[Any, ...]]:
+    """The tags a component carries: ``paper`` and the class tags of :data:`copacc.zoo.tags.TAG_VALUES`."""
+    from copacc.zoo.tags import TAG_VALUES
+    return {"paper": (False, True), **TAG_VALUES}
+
+
 def components(slot: str | None = None, **tags: Any) -> list[Component]:
-    """Registered components of ``slot`` (all slots if None) whose tags equal ``tags``."""
+    """Registered components of ``slot`` (all slots if None) whose tags equal ``tags`` (a tag or value
+    outside the vocabulary is an error, not an empty list)."""
+    from copacc.zoo.tags import check_tags
     if slot is not None and slot not in SLOTS:
         raise ValueError(f"slot = {slot!r} is invalid: expected one of {SLOTS}")
+    check_tags(tags, "components()", registry_tags())
     return [c for c in REGISTRY if (slot is None or c.slot == slot)
             and all(c.tags.get(k) == v for k, v in tags.items())]
 

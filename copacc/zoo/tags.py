@@ -39,11 +39,46 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-__all__ = ["TAG_DEFAULTS", "THIRD_PARTY", "class_tags", "test_params", "dotted"]
+__all__ = ["TAG_DEFAULTS", "TAG_VALUES", "THIRD_PARTY", "check_tags", "class_tags", "test_params", "dotted"]
 
 #: the tags of a class that declares none
 TAG_DEFAULTS: Mapping[str, Any] = {"input": "features", "iterative": False, "requires": "", "cost": "fast",
                                    "family": "", "predict_dist": False}
+
+#: the tag vocabulary: every tag a class may declare and the values it may take (a misspelt tag or
+#: value is an error, not a silently ignored key; sktime checks its tags the same way)
+TAG_VALUES: Mapping[str, tuple[Any, ...]] = {
+    "input": ("profiles", "features", "windows", "features+labels"),
+    "iterative": (False, True),
+    "requires": ("", "torch", "tslearn", "sktime", "xgboost"),
+    "cost": ("fast", "slow"),
+    "family": ("", "hybrid", "end_to_end"),
+    "predict_dist": (False, True),
+}
+
+
+def check_tags(tags: Mapping[str, Any], where: str, vocabulary: Mapping[str, tuple[Any, ...]] = TAG_VALUES) -> None:
+    """Raise ValueError naming ``where`` when a tag of ``tags`` is not in ``vocabulary`` or has a value
+    it does not allow.
+
+    Examples
+    --------
+    >>> check_tags({"cost": "slow"}, "MyDecoder")
+    >>> check_tags({"iterativ": True}, "MyDecoder")
+    Traceback (most recent call last):
+    ...
+    ValueError: MyDecoder: unknown tag 'iterativ' (did you mean 'iterative'?); the tags are ['input', 'iterative', 'requires', 'cost', 'family', 'predict_dist']
+    """
+    import difflib
+
+    for name, value in tags.items():
+        if name not in vocabulary:
+            close = difflib.get_close_matches(name, list(vocabulary), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"{where}: unknown tag {name!r}{hint}; the tags are {list(vocabulary)}")
+        allowed = vocabulary[name]
+        if not any(value == a and type(value) is type(a) for a in allowed):
+            raise ValueError(f"{where}: tag {name!r} = {value!r}, expected one of {list(allowed)}")
 
 #: classes from other packages used as zoo members: (tags, test parameters)
 THIRD_PARTY: Mapping[str, tuple[Mapping[str, Any], Mapping[str, Any]]] = {
@@ -64,13 +99,19 @@ def dotted(cls: type) -> str:
 
 
 def class_tags(cls: type | Any) -> dict[str, Any]:
-    """The tags of a class (or of an instance's class): defaults, then ``_tags`` of its bases, nearest last."""
+    """The tags of a class (or of an instance's class): defaults, then ``_tags`` of its bases, nearest last.
+
+    Raises ValueError naming the class whose ``_tags`` holds a tag or value outside :data:`TAG_VALUES`.
+    """
     cls = cls if isinstance(cls, type) else type(cls)
     tags = dict(TAG_DEFAULTS)
     if dotted(cls) in THIRD_PARTY:
+        check_tags(THIRD_PARTY[dotted(cls)][0], f"THIRD_PARTY[{dotted(cls)!r}]")
         tags.update(THIRD_PARTY[dotted(cls)][0])
     for base in reversed(cls.__mro__):
-        tags.update(base.__dict__.get("_tags", {}))
+        own = base.__dict__.get("_tags", {})
+        check_tags(own, f"{dotted(base)}._tags")
+        tags.update(own)
     return tags
 
 

@@ -46,6 +46,38 @@ def test_registry_is_built_from_the_classes_tags() -> None:
                                                         "hybrid"}
 
 
+def test_the_lazy_import_table_names_every_registered_class_where_it_lives() -> None:
+    """``copacc.zoo.<Class>`` resolves for every zoo class of the registry, from the module that defines it."""
+    import copacc.zoo as zoo
+    where = zoo._WHERE
+    for c in REGISTRY:
+        module, _, name = c.target.rpartition(".")
+        if module.startswith("copacc.zoo."):
+            assert where.get(name) == module.removeprefix("copacc.zoo."), f"copacc.zoo._WHERE[{name!r}] ({c.id})"
+    for name, module in where.items():
+        obj = getattr(zoo, name)
+        assert not isinstance(obj, type) or obj.__module__ == f"copacc.zoo.{module}", name   # defined there
+    assert sorted(zoo.__all__) == sorted(where)
+
+
+def test_a_misspelt_tag_is_an_error_naming_the_class() -> None:
+    from copacc.zoo.tags import class_tags
+
+    class Decoder:
+        _tags = {"iterativ": True}
+
+    with pytest.raises(ValueError, match=r"Decoder._tags: unknown tag 'iterativ' \(did you mean 'iterative'\?\)"):
+        class_tags(Decoder)
+    Decoder._tags = {"cost": "medium"}
+    with pytest.raises(ValueError, match=r"tag 'cost' = 'medium', expected one of \['fast', 'slow'\]"):
+        class_tags(Decoder)
+    Decoder._tags = {"iterative": 1}                       # True, not a number that equals it
+    with pytest.raises(ValueError, match="tag 'iterative' = 1"):
+        class_tags(Decoder)
+    with pytest.raises(ValueError, match="components\\(\\): unknown tag 'papers'"):
+        components(papers=True)
+
+
 def test_registry_queries() -> None:
     assert {c.name for c in components("clusterer", paper=True)} == {"ward"}
     assert {c.name for c in components("classifier", input="windows")} == {"minirocket"}
