@@ -220,6 +220,8 @@ class CentroidDecoder(BaseResidualDecoder):
     array([[0., 0., 0., 0.]])
     """
 
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
+
     def __init__(self) -> None:
         pass
 
@@ -263,6 +265,8 @@ class RidgeDecoder(BaseResidualDecoder):
     >>> np.round(dec.predict([[20.0, 21.0]], [1]), 6)
     array([[21., 21., 21.]])
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
 
     def __init__(self, alpha: float = 1.0) -> None:
         self.alpha = alpha
@@ -412,6 +416,8 @@ class MlpDecoder(BaseResidualDecoder):
     >>> MlpDecoder(max_iter=300, random_state=0).fit(X, R, lab).predict(X[:2], lab[:2]).shape
     (2, 5)
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
 
 
     @classmethod

@@ -113,6 +113,8 @@ class ScaledLogisticRegression(_ScaledClassifier):
     array([0, 1])
     """
 
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
+
     def __init__(self, C: float = 1.0, max_iter: int = 1000, class_weight: Any = "balanced") -> None:
         self.C = C
         self.max_iter = max_iter
@@ -165,6 +167,8 @@ class ScaledKNeighborsClassifier(_ScaledClassifier):
     >>> ScaledKNeighborsClassifier(n_neighbors=1).fit(X, y).predict([[0.2, 0.0]])
     array([0])
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
 
     def __init__(self, n_neighbors: int = 5, weights: str = "distance") -> None:
         self.n_neighbors = n_neighbors

@@ -229,7 +229,7 @@ class Cnn1dDecoder(BaseResidualDecoder):
     (9, True)
     """
 
-    _tags: ClassVar[dict[str, Any]] = {"iterative": True, "requires": "torch", "cost": "slow"}
+    _tags: ClassVar[dict[str, Any]] = {"iterative": True, "requires": "torch", "cost": "slow", "onnx": True}
 
     @classmethod
     def get_test_params(cls) -> dict[str, Any]:

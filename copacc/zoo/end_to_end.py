@@ -48,6 +48,8 @@ Examples
 
 from __future__ import annotations
 
+from typing import Any, ClassVar
+
 import numpy as np
 from sklearn.linear_model import Ridge
 from sklearn.neighbors import KNeighborsRegressor
@@ -106,6 +108,8 @@ class MeanProfile(_LooGaussian, BaseProfilePredictor):
     [2.0, 2.0]
     """
 
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
+
     def __init__(self) -> None:
         pass
 
@@ -155,6 +159,8 @@ class RidgeProfile(_LooGaussian, BaseProfilePredictor):
     >>> np.round(RidgeProfile(alpha=1e-9).fit(X, A).predict([[20.0]]), 6)
     array([[ 40., -19.]])
     """
+
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
 
     def __init__(self, alpha: float = 1.0) -> None:
         self.alpha = alpha

@@ -159,7 +159,7 @@ class MlpProfile(PredictiveDistributionMixin, BaseProfilePredictor):
     [1, 2, 3]
     """
 
-    _tags: ClassVar[dict[str, Any]] = {"iterative": True, "requires": "torch", "cost": "slow"}
+    _tags: ClassVar[dict[str, Any]] = {"iterative": True, "requires": "torch", "cost": "slow", "onnx": True}
 
     @classmethod
     def get_test_params(cls) -> dict[str, Any]:

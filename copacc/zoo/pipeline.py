@@ -130,7 +130,7 @@ class HybridProfilePredictor(PredictiveDistributionMixin, BaseProfilePredictor):
         Per-cluster, per-point residual spread of ``predict_dist`` (m/s²; see Notes).
     """
 
-    _tags: ClassVar[dict[str, Any]] = {"family": "hybrid"}
+    _tags: ClassVar[dict[str, Any]] = {"family": "hybrid", "onnx": True}
 
     @classmethod
     def get_test_params(cls) -> dict[str, Any]:

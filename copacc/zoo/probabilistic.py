@@ -155,7 +155,7 @@ class GprProfile(PredictiveDistributionMixin, BaseProfilePredictor):
     (1, True, True)
     """
 
-    _tags: ClassVar[dict[str, Any]] = {"cost": "slow"}
+    _tags: ClassVar[dict[str, Any]] = {"cost": "slow", "onnx": True}
 
     @classmethod
     def get_test_params(cls) -> dict[str, Any]:
@@ -305,6 +305,7 @@ class GmrProfile(PredictiveDistributionMixin, BaseProfilePredictor):
     (2, [1.0, 1.0], True)
     """
 
+    _tags: ClassVar[dict[str, Any]] = {"onnx": True}      # copacc.export.onnx_export knows it
 
     @classmethod
     def get_test_params(cls) -> dict[str, Any]:

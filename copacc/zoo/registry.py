@@ -16,8 +16,9 @@ Tags
 ----
 ``paper``
     The component is the paper's choice for its slot.
-``input``, ``iterative``, ``requires``, ``cost``, ``family``
-    From the class: see :mod:`copacc.zoo.tags`.
+``input``, ``iterative``, ``requires``, ``cost``, ``family``, ``predict_dist``, ``onnx``
+    From the class: see :mod:`copacc.zoo.tags` (``family`` on predictors only, ``onnx`` on
+    classifiers, decoders and predictors).
 
 Examples
 --------
@@ -100,6 +101,8 @@ def build_registry(conf_dir: Path | None = None) -> tuple[Component, ...]:
         tags = {"paper": paper.get(slot) == path.stem, **class_tags(cls)}
         if slot != "predictor":
             tags.pop("family")
+        if slot in ("clusterer", "k_selection"):     # not in the exported graph (its centroids are)
+            tags.pop("onnx")
         out.append(Component(path.stem, slot, target, tags, {"__cfg__": cfg, **test_params(cls)}))
     shared = {t for t in (c.target for c in out) if sum(c.target == t for c in out) > 1}
     done = []

@@ -19,6 +19,10 @@ Tags
     ``fast`` or ``slow`` (seconds per fit on tiny data: its estimator checks run under ``make test-slow``).
 ``family``
     ProfilePredictors: ``hybrid`` or ``end_to_end`` (``""`` for stages).
+``onnx``
+    Classifiers, decoders and ProfilePredictors: :func:`copacc.export.onnx_export.to_onnx` exports a
+    fitted model that uses it (``False``, the default, for a class the exporter does not know:
+    ``to_onnx`` then refuses, naming the class, and ``tests/export`` checks exactly that).
 ``predict_dist``
     ProfilePredictors: ``predict_dist(X)`` returns a predictive distribution
     (:class:`~copacc.zoo.distribution.ProfileDistribution`); set by
@@ -43,7 +47,7 @@ __all__ = ["TAG_DEFAULTS", "TAG_VALUES", "THIRD_PARTY", "check_tags", "class_tag
 
 #: the tags of a class that declares none
 TAG_DEFAULTS: Mapping[str, Any] = {"input": "features", "iterative": False, "requires": "", "cost": "fast",
-                                   "family": "", "predict_dist": False}
+                                   "family": "", "predict_dist": False, "onnx": False}
 
 #: the tag vocabulary: every tag a class may declare and the values it may take (a misspelt tag or
 #: value is an error, not a silently ignored key; sktime checks its tags the same way)
@@ -54,6 +58,7 @@ TAG_VALUES: Mapping[str, tuple[Any, ...]] = {
     "cost": ("fast", "slow"),
     "family": ("", "hybrid", "end_to_end"),
     "predict_dist": (False, True),
+    "onnx": (False, True),
 }
 
 
@@ -82,8 +87,10 @@ def check_tags(tags: Mapping[str, Any], where: str, vocabulary: Mapping[str, tup
 
 #: classes from other packages used as zoo members: (tags, test parameters)
 THIRD_PARTY: Mapping[str, tuple[Mapping[str, Any], Mapping[str, Any]]] = {
-    "sklearn.ensemble.RandomForestClassifier": ({}, {"n_estimators": 20, "random_state": 0}),
+    "sklearn.ensemble.RandomForestClassifier": ({"onnx": True}, {"n_estimators": 20, "random_state": 0}),
+    # skl2onnx 1.20's converter fails on scikit-learn 1.9's fitted model (a bool where ONNX wants an int)
     "sklearn.ensemble.HistGradientBoostingClassifier": ({}, {"max_iter": 20, "random_state": 0}),
+    # skl2onnx needs onnxmltools' converter for it, not a dependency
     "xgboost.XGBClassifier": ({"requires": "xgboost"}, {"n_estimators": 20, "n_jobs": 1, "random_state": 0}),
 }
 

@@ -17,16 +17,10 @@ from copacc.zoo.k_selection import FixedK
 from copacc.zoo.pipeline import HybridProfilePredictor
 from copacc.zoo.registry import components
 
-#: zoo members with no export, and the part of the reason the error must name
-NOT_EXPORTED = {
-    "predictor/knn": "KnnProfile",
-    "classifier/xgboost": "XGBClassifier",          # skl2onnx needs onnxmltools' converter, not a dependency
-    # skl2onnx 1.20's converter fails on scikit-learn 1.9's fitted model (a bool where ONNX wants an int)
-    "classifier/hist_gradient_boosting": "HistGradientBoostingClassifier: skl2onnx could not convert",
-    "classifier/minirocket": "context windows",     # reads the raw windows (N, C, T), not the features
-    "decoder/knn": "KnnDecoder",
-    "decoder/gpr": "GprDecoder",
-}
+#: zoo members with no export: the classes tagged ``onnx: False`` (copacc.zoo.tags), each refused with
+#: an error that names it. A new component is there until the exporter learns it: adding one takes its
+#: class and its config file, nothing here.
+NOT_EXPORTED = {c.id: c.cls.__name__ for c in components() if c.tags.get("onnx") is False}
 #: largest |ONNX - Python| accepted (m/s²): float32 trees and CNN, float64 elsewhere
 TOL = 1e-5
 
@@ -55,6 +49,14 @@ def _hybrid(classifier=None, decoder=None) -> HybridProfilePredictor:
     return HybridProfilePredictor(AgglomerativeClusterer(), FixedK(3),
                                   RandomForestClassifier(20, random_state=0) if classifier is None else classifier,
                                   CentroidDecoder() if decoder is None else decoder)
+
+
+def test_the_paper_pipeline_is_exported_and_the_known_refusals_are_tagged() -> None:
+    """What a vehicle needs is exported; the refusals known today are tagged as such (the tag, not a
+    list here, decides: a component added later needs no line in this file)."""
+    assert not {"predictor/hybrid", "classifier/random_forest", "decoder/cnn1d"} & set(NOT_EXPORTED)
+    assert {"predictor/knn", "classifier/xgboost", "classifier/hist_gradient_boosting", "classifier/minirocket",
+            "decoder/knn", "decoder/gpr"} <= set(NOT_EXPORTED)
 
 
 @pytest.mark.parametrize("comp", components("predictor"), ids=lambda c: c.id)
