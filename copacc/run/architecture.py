@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["LAYERS", "package_of", "import_graph", "upward_imports", "layer_table", "plot_layers"]
+__all__ = ["LAYERS", "ROLES", "package_of", "import_graph", "upward_imports", "layer_table", "layers_table",
+           "plot_layers"]
 
 #: the layers, top (entry points) to bottom (foundations); packages in one layer may import each other
 LAYERS: tuple[tuple[str, ...], ...] = (
@@ -37,6 +38,24 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("data", "detect", "tracking", "engine"),  # twin, ingestion, EventSet; overtake detection; the MLflow store; the Dask engine
     ("core",),                       # copacc/*.py: paths, locks, plots
 )
+
+
+#: what each package holds (the layer table of docs/architecture.md; ``cli``, ``run`` and ``core`` also list
+#: their modules, read from the source)
+ROLES: dict[str, str] = {
+    "cli": "thin wrappers, one command each (`python -m copacc.cli.<name>`)",
+    "run": "the tasks as functions, called by the commands",
+    "search": "the Optuna search (space, sampler, pruning, storage, records)",
+    "evaluate": "protocols (paper 80/20, repeated CV), splits, metrics, SHAP, statistics, the leaderboard's tables",
+    "export": "ONNX export of fitted models, their graphs, and the runtime that serves them",
+    "zoo": "every model: clusterers, K selectors, classifiers, decoders, the hybrid, end-to-end baselines; "
+           "`tags` and the `registry` built from the config files",
+    "data": "the twin, ingestion (readers, channel maps, synchronisation), the EventSet",
+    "detect": "overtake detection from the lane channel or the kinematics",
+    "tracking": "the MLflow store (runs, artifacts, models, lifecycle, secrets): the only code that imports mlflow",
+    "engine": "the Dask engine (local or remote cluster) and the Hydra launcher on it",
+    "core": "the top-level modules",
+}
 
 
 def _root() -> Path:
@@ -121,6 +140,31 @@ def layer_table() -> str:
     for r in g.index:
         cells = ["·" if v == 0 else str(int(v)) for v in g.loc[r]]
         lines.append(f"| **{r}** (layer {_layer(r) + 1}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _module_names(pkg: str) -> list[str]:
+    """The public modules of ``pkg`` (``core``: copacc's top-level modules), by name."""
+    root = _root() if pkg == "core" else _root() / pkg
+    return sorted(p.stem for p in root.glob("*.py") if not p.stem.startswith("_"))
+
+
+def layers_table() -> str:
+    """The Markdown table of :data:`LAYERS` with :data:`ROLES` (the modules of ``cli``, ``run``, ``core``).
+
+    >>> layers_table().splitlines()[2].startswith("| 1 | `cli/` | thin wrappers")
+    True
+    """
+    lines = ["| layer | packages | what lives there |", "|---|---|---|"]
+    for i, layer in enumerate(LAYERS):
+        pkgs = ", ".join("`copacc/*.py` (core)" if p == "core" else f"`{p}/`" for p in layer)
+        roles = []
+        for p in layer:
+            role = f"{p}: {ROLES[p]}" if len(layer) > 1 else ROLES[p]
+            if p in ("cli", "run", "core"):
+                role += " — " + ", ".join(f"`{m}`" for m in _module_names(p))
+            roles.append(role)
+        lines.append(f"| {i + 1} | {pkgs} | " + "; ".join(roles) + " |")
     return "\n".join(lines)
 
 

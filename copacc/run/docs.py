@@ -178,6 +178,20 @@ def _architecture_imports_md(rec: Mapping[str, Any]) -> str:
                                      "Imports against the layers: " + "; ".join(bad) + ".")
 
 
+def _architecture_layers(ds: Any, es: Any) -> dict[str, Any]:
+    from copacc.run.architecture import layers_table
+    return {"table": layers_table()}
+
+
+def _architecture_sizes(ds: Any, es: Any) -> dict[str, Any]:
+    from copacc.run.code_sizes import size_table
+    return {"table": size_table()}
+
+
+def _table_md(rec: Mapping[str, Any]) -> str:
+    return rec["table"]
+
+
 @dataclass(frozen=True)
 class Generator:
     """One generated block: ``compute(twin data set, EventSet) -> record`` and ``render(record) -> Markdown``.
@@ -202,6 +216,8 @@ GENERATORS: dict[str, Generator] = {
     "eventset-features": Generator(_eventset_features, _eventset_features_md),
     "paper-run": Generator(_paper_run, _paper_run_md, rtol=METRIC_RTOL, atol=METRIC_ATOL),
     "architecture-imports": Generator(_architecture_imports, _architecture_imports_md, data=False),
+    "architecture-layers": Generator(_architecture_layers, _table_md, data=False),
+    "architecture-sizes": Generator(_architecture_sizes, _table_md, data=False),
 }
 
 
