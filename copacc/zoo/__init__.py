@@ -16,31 +16,39 @@ Examples
 'copacc.zoo.decoders'
 """
 
-import re
+from functools import cache
 from importlib import import_module
 from typing import Any
 
 #: names that no config targets
 _FIXED = {"BaseProfilePredictor": "base", "REGISTRY": "registry", "components": "registry"}
-_TARGET = re.compile(r"^_target_:\s*copacc\.zoo\.(\w+)\.(\w+)\s*(?:#.*)?$", re.M)
 
 
-def _from_configs() -> dict[str, str]:
-    """Class name -> module (under ``copacc.zoo``) of each shipped model config's top-level ``_target_``."""
+@cache
+def _where() -> dict[str, str]:
+    """Class name -> module (under ``copacc.zoo``) of each shipped model config's top-level ``_target_``,
+    plus :data:`_FIXED`. Read on first use, not at import: ``import copacc.zoo.<module>`` (a fleet task
+    on a worker) reads no config file."""
+    import re
+
     from copacc.paths import CONF_DIR
+    target = re.compile(r"^_target_:\s*copacc\.zoo\.(\w+)\.(\w+)\s*(?:#.*)?$", re.M)
     out: dict[str, str] = {}
     for path in sorted((CONF_DIR / "model").rglob("*.yaml")):
-        for module, name in _TARGET.findall(path.read_text()):
+        for module, name in target.findall(path.read_text()):
             out[name] = module
-    return out
-
-
-_WHERE = {**_from_configs(), **_FIXED}
-
-__all__ = sorted(_WHERE)
+    return {**out, **_FIXED}
 
 
 def __getattr__(name: str) -> Any:
-    if name in _WHERE:
-        return getattr(import_module(f"copacc.zoo.{_WHERE[name]}"), name)
+    if name == "_WHERE":
+        return _where()
+    if name == "__all__":
+        return sorted(_where())
+    if name in _where():
+        return getattr(import_module(f"copacc.zoo.{_where()[name]}"), name)
     raise AttributeError(f"module 'copacc.zoo' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_where()))

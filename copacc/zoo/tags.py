@@ -72,7 +72,7 @@ def check_tags(tags: Mapping[str, Any], where: str, vocabulary: Mapping[str, tup
     >>> check_tags({"iterativ": True}, "MyDecoder")
     Traceback (most recent call last):
     ...
-    ValueError: MyDecoder: unknown tag 'iterativ' (did you mean 'iterative'?); the tags are ['input', 'iterative', 'requires', 'cost', 'family', 'predict_dist']
+    ValueError: MyDecoder: unknown tag 'iterativ' (did you mean 'iterative'?); the tags are ['input', 'iterative', 'requires', 'cost', 'family', 'predict_dist', 'onnx']
     """
     import difflib
 
