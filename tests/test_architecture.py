@@ -59,7 +59,9 @@ def test_an_oversized_function_is_found_by_its_qualified_name(tmp_path) -> None:
     pkg = tmp_path / "copacc"
     (pkg / "run").mkdir(parents=True)
     body = "\n".join(f"        x{i} = {i}" for i in range(code_sizes.FUNCTION_LINES))
-    (pkg / "run" / "task.py").write_text(f"class A:\n    def long(self):\n{body}\n\n    def short(self):\n        pass\n")
+    doc = "\n".join(["        \"\"\"A long docstring: not code, not counted."] + ["        text"] * 100 + ["        \"\"\""])
+    (pkg / "run" / "task.py").write_text(f"class A:\n    def long(self):\n{body}\n\n    def short(self):\n{doc}\n"
+                                         "        pass\n")
     o = code_sizes.over_limit(pkg, reasons={})
     assert list(o["name"]) == ["run/task.py::A.long"] and list(o["lines"]) == [code_sizes.FUNCTION_LINES + 1]
     assert code_sizes.unexplained(pkg, reasons={}) == [f"run/task.py::A.long: {code_sizes.FUNCTION_LINES + 1} "

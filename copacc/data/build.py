@@ -297,6 +297,23 @@ def _keyed_trips(units: list[tuple[Any, ...]], task_dir: Path, engine: Any, prog
     return [outs[k] for k in keyed], [k.rsplit(".", 1)[0] for k in r.reused]
 
 
+def _run_trips(units: list[tuple], log_dir: Path, engine: Any, progress: bool,
+               task_dir: str | Path | None) -> tuple[list[tuple], list[str]]:
+    """Each trip's :func:`_trip_events` result, in ``units``' order, and the trips reused from ``task_dir``:
+    through the keyed cache, in this process, or one task per trip on ``engine``."""
+    if task_dir is not None:
+        return _keyed_trips(units, Path(task_dir), engine, progress)
+    if engine is None:
+        from tqdm.auto import tqdm
+        return [_trip_events(u) for u in tqdm(units, desc="eventset: trips", unit="trip", disable=not progress)], []
+    res = engine.map(_trip_events, units, keys=[u[0] for u in units], desc="eventset: trips")
+    bad = [o for o in res if not o.ok]            # a task's own error is data (see _trip_events)
+    if bad:                                      # not a log problem (those are skips): a bug or a dead worker
+        raise RuntimeError(f"{log_dir}: the EventSet build failed on trip(s) {[o.key for o in bad][:10]}: "
+                           f"{bad[0].error}")
+    return [o.value for o in res], []
+
+
 def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, channel_map: ChannelMap | None = None,
                    trips: str | Path | pd.DataFrame | None = None, cfg: BuildConfig | None = None,
                    progress: bool = True, engine: Any = None,
@@ -335,19 +352,7 @@ def build_eventset(log_dir: str | Path, annotations: str | Path | pd.DataFrame, 
     ann = check_annotations(annotations) if isinstance(annotations, pd.DataFrame) else read_annotations(annotations)
     info = {} if trips is None else {r.trip: r._asdict() for r in read_trips(trips).itertuples()}
     units = [(str(trip), g, log_dir, channel_map, cfg, info.get(trip)) for trip, g in ann.groupby("trip", sort=False)]
-    reused: list[str] = []
-    if task_dir is not None:
-        outs, reused = _keyed_trips(units, Path(task_dir), engine, progress)
-    elif engine is None:
-        from tqdm.auto import tqdm
-        outs = [_trip_events(u) for u in tqdm(units, desc="eventset: trips", unit="trip", disable=not progress)]
-    else:                                        # one task per trip; a task's own error is data (see _trip_events)
-        res = engine.map(_trip_events, units, keys=[u[0] for u in units], desc="eventset: trips")
-        bad = [o for o in res if not o.ok]
-        if bad:                                  # not a log problem (those are skips): a bug or a dead worker
-            raise RuntimeError(f"{log_dir}: the EventSet build failed on trip(s) {[o.key for o in bad][:10]}: "
-                               f"{bad[0].error}")
-        outs = [o.value for o in res]
+    outs, reused = _run_trips(units, log_dir, engine, progress, task_dir)
     rows, skipped, fixes, failed = [], [], [], []
     for (trip, g, *_), (r, s, fx, err) in zip(units, outs):
         if err is not None:                      # the trip's log: missing, unreadable, wrong channels, time scale

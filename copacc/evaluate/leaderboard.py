@@ -127,6 +127,26 @@ class Board:
     notes: list[str] = field(default_factory=list)
 
 
+def _units_by_label(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], m: str,
+                    notes: list[str]) -> pd.DataFrame:
+    """The per-unit values of metric ``m``, one column per configuration label (index: the units);
+    a run without the predictive distribution ``m`` needs gives no value, and ``notes`` says so."""
+    cols = {}
+    name = m.rsplit("/", 1)[-1]
+    for lab, g in runs.groupby("label", sort=False):
+        parts = []
+        for r in g.itertuples():
+            if name in _DIST_COLUMNS and name not in predictions[r.run_id]:
+                continue            # no predictive distribution: no value (NaN), not an error
+            parts.append(unit_values(predictions[r.run_id], m, r.stratum))
+        if len(parts) < len(g):
+            notes.append(f"{m}: {lab} has no predictive distribution in {len(g) - len(parts)} of its "
+                         f"{len(g)} run(s) (no {name!r} column): no value there")
+        cols[lab] = pd.concat(parts) if parts else pd.Series(
+            dtype=float, index=pd.MultiIndex.from_tuples([], names=_UNIT))
+    return pd.DataFrame(cols)
+
+
 def build_board(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], metrics: Sequence[str],
                 reference: str | None = None, n_boot: int = 2000, level: float = 0.95,
                 random_state: int = 0) -> Board:
@@ -162,20 +182,7 @@ def build_board(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], met
     notes: list[str] = [f"common to every configuration: {' · '.join(common)}"] if common else []
     for m in metrics:
         if decomposes(m):
-            cols = {}
-            name = m.rsplit("/", 1)[-1]
-            for lab, g in runs.groupby("label", sort=False):
-                parts = []
-                for r in g.itertuples():
-                    if name in _DIST_COLUMNS and name not in predictions[r.run_id]:
-                        continue            # no predictive distribution: no value (NaN), not an error
-                    parts.append(unit_values(predictions[r.run_id], m, r.stratum))
-                if len(parts) < len(g):
-                    notes.append(f"{m}: {lab} has no predictive distribution in {len(g) - len(parts)} of its "
-                                 f"{len(g)} run(s) (no {name!r} column): no value there")
-                cols[lab] = pd.concat(parts) if parts else pd.Series(
-                    dtype=float, index=pd.MultiIndex.from_tuples([], names=_UNIT))
-            units[m] = pd.DataFrame(cols)[order]
+            units[m] = _units_by_label(runs, predictions, m, notes)[order]
             for lab in order:
                 v = units[m][lab].dropna()
                 if v.empty:

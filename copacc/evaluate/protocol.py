@@ -266,6 +266,85 @@ def _nested_classifier_cv(model: Any, data: EventSet, sp: Split, y_tr: np.ndarra
     return _classification(y_cv, yh_cv, k)
 
 
+def _splits(data: EventSet, model: Any, cfg: ProtocolConfig, seed: int,
+            is_hybrid: bool) -> tuple[tuple | None, dict[int, float], list[Any]]:
+    """The protocol's splits of ``data`` (the events of its training modes), stratified by mode, or by
+    the clusters of all events when ``cfg.cluster_scope`` is ``all`` (then also those clusters, as
+    (labels, centroids), and the K selection's scores); refuses data too small for the protocol."""
+    A = data.profiles
+    n_test = int(np.ceil(cfg.test_size * len(A)))
+    if len(A) < 2 * cfg.n_folds or (cfg.name == "paper" and n_test < 2):
+        raise ValueError(f"{len(A)} training events are too few for {cfg.n_folds} folds"
+                         + (f" and a {cfg.test_size:.0%} test part" if cfg.name == "paper" else ""))
+    all_clusters, silhouette, strata = None, {}, data.mode
+    if cfg.cluster_scope == "all" and is_hybrid:
+        ks = selector_for(model.k_selection, model.clusterer)
+        c = clone(model.clusterer).set_params(n_clusters=int(ks.select(A))).fit(A)
+        all_clusters, strata = (c.labels_, c.centroids_), c.labels_
+        silhouette = dict(getattr(ks, "scores_", {}))
+    elif cfg.cluster_scope == "all":
+        _log.warning("protocol.cluster_scope = all has no effect on %s (no clusters): split by mode",
+                     type(model).__name__)
+    if not is_hybrid and cfg.test_labels == "oracle":
+        _log.warning("protocol.test_labels = oracle has no effect on %s (no classifier): its own predictions "
+                     "are evaluated", type(model).__name__)
+    if cfg.name == "paper":
+        return all_clusters, silhouette, paper_split(strata, cfg.test_size, seed)
+    groups = None if cfg.group_by is None else (data.trip if cfg.group_by == "trip" else data.driver)
+    return all_clusters, silhouette, cv_splits(strata, cfg.n_folds, cfg.n_repeats, seed, groups)
+
+
+def _fold_rows(done: list[Any], mode: np.ndarray) -> list[dict[str, Any]]:
+    """One row per split: its sizes, its test metrics by subset (``mode``: the modes of the protocol's
+    events) and, for the hybrid, its K and classifier accuracy."""
+    rows = []
+    for d in done:
+        fr = {"repeat": d.split.repeat, "fold": d.split.fold, "n_train": len(d.split.train),
+              "n_test": len(d.split.test), **_subset_means(d.per, mode[d.split.test], "test/"),
+              **(_subset_means(d.dist, mode[d.split.test], "test/", metrics=DIST_METRICS) if d.dist else {})}
+        if d.hybrid:
+            fr.update({"k": d.hybrid["k"], "accuracy": d.hybrid["cls"]["accuracy"]})
+        rows.append(fr)
+    return rows
+
+
+def _hybrid_test_results(hy: list[dict[str, Any]], test_mode: np.ndarray, pred: pd.DataFrame,
+                         metrics: dict[str, float], profiles: dict[str, np.ndarray]) -> tuple[pd.DataFrame, np.ndarray]:
+    """The hybrid's own test results of the splits ``hy``: adds the centroid-only and oracle-label metrics
+    and the classification metrics to ``metrics`` and their profiles to ``profiles``; returns the
+    predictions with the cluster and centroid / oracle columns, and the test confusion matrix summed
+    over the splits (empty when their K differ)."""
+    pred = pred.assign(cluster_true=np.concatenate([h["y_te"] for h in hy]),
+                       cluster_pred=np.concatenate([h["y_hat"] for h in hy]))
+    for name, key in (("centroid_", "per_cent"), ("oracle_", "per_orc")):
+        p = {m: np.concatenate([h[key][m] for h in hy]) for m in PROFILE_METRICS}
+        metrics.update(_subset_means(p, test_mode, f"{HYBRID}/test/", name))
+        pred = pred.assign(**{f"{name}{m}": v for m, v in p.items()})
+    profiles.update({"centroid": np.concatenate([h["A_cent"] for h in hy]),
+                     "oracle": np.concatenate([h["A_orc"] for h in hy])})
+    for c in _CLASSIFICATION:       # the mean over splits (each split has its own clustering)
+        metrics[f"{HYBRID}/test/all/{c}"] = float(np.mean([h["cls"][c] for h in hy]))
+    ks = [h["k"] for h in hy]
+    cm_test = np.sum([h["cm"] for h in hy], axis=0) if len(set(ks)) == 1 else np.zeros((0, 0), int)
+    if "ari_test" in hy[0]:
+        metrics[f"{HYBRID}/train/ari_intent"] = float(np.mean([h["ari_train"] for h in hy]))
+        metrics[f"{HYBRID}/test/all/ari_intent"] = float(np.mean([h["ari_test"] for h in hy]))
+    return pred, cm_test
+
+
+def _refit_all(model: Any, data: EventSet, is_hybrid: bool, all_clusters: tuple | None) -> Any:
+    """A clone of ``model`` fitted on all of ``data`` (the cv protocol's logged model); the hybrid on the
+    clusters of all events when the protocol clustered them once."""
+    fitted = clone(model)
+    W = data.windows if needs_windows(model) else None
+    kw = {} if W is None else {"windows": W}
+    if is_hybrid and all_clusters is not None:
+        fitted.fit(data.contexts, data.profiles, clusters=all_clusters, **kw)
+    else:
+        fitted.fit(data.contexts, data.profiles, **kw)
+    return fitted
+
+
 def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
                  truth_intent: np.ndarray | None = None) -> ProtocolResult:
     """Run the configured protocol on ``es`` with an unfitted ``model`` (any ProfilePredictor).
@@ -279,29 +358,8 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
         raise ValueError(f"no event of modes {cfg.train_modes} in the EventSet (has {sorted(set(es.mode))})")
     data = es.subset(sel)
     intents = None if truth_intent is None else np.asarray(truth_intent)[sel]
-    A, mode = data.profiles, data.mode
     is_hybrid = hasattr(model, "predict_labels") and hasattr(model, "k_selection")
-    n_test = int(np.ceil(cfg.test_size * len(A)))
-    if len(A) < 2 * cfg.n_folds or (cfg.name == "paper" and n_test < 2):
-        raise ValueError(f"{len(A)} training events are too few for {cfg.n_folds} folds"
-                         + (f" and a {cfg.test_size:.0%} test part" if cfg.name == "paper" else ""))
-    all_clusters, silhouette, strata = None, {}, mode
-    if cfg.cluster_scope == "all" and is_hybrid:
-        ks = selector_for(model.k_selection, model.clusterer)
-        c = clone(model.clusterer).set_params(n_clusters=int(ks.select(A))).fit(A)
-        all_clusters, strata = (c.labels_, c.centroids_), c.labels_
-        silhouette = dict(getattr(ks, "scores_", {}))
-    elif cfg.cluster_scope == "all":
-        _log.warning("protocol.cluster_scope = all has no effect on %s (no clusters): split by mode",
-                     type(model).__name__)
-    if not is_hybrid and cfg.test_labels == "oracle":
-        _log.warning("protocol.test_labels = oracle has no effect on %s (no classifier): its own predictions "
-                     "are evaluated", type(model).__name__)
-    if cfg.name == "paper":
-        splits = paper_split(strata, cfg.test_size, seed)
-    else:
-        groups = None if cfg.group_by is None else (data.trip if cfg.group_by == "trip" else data.driver)
-        splits = cv_splits(strata, cfg.n_folds, cfg.n_repeats, seed, groups)
+    all_clusters, silhouette, splits = _splits(data, model, cfg, seed, is_hybrid)
     t = time.perf_counter()
     done = [_fit_predict(model, data, sp, cfg, is_hybrid, all_clusters, intents, seed) for sp in splits]
     tm["fit_predict_s"] = time.perf_counter() - t
@@ -323,36 +381,15 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
                          "trip": test.trip, "event": test.event, "mode": test.mode, "duration_s": test.durations_s,
                          **per, **dper})
     profiles = {"true": test.profiles, "prediction": np.concatenate([d.A_hat for d in done])}
-    fold_rows = []
-    for d in done:
-        fr = {"repeat": d.split.repeat, "fold": d.split.fold, "n_train": len(d.split.train),
-              "n_test": len(d.split.test), **_subset_means(d.per, data.mode[d.split.test], "test/"),
-              **(_subset_means(d.dist, data.mode[d.split.test], "test/", metrics=DIST_METRICS) if d.dist else {})}
-        if d.hybrid:
-            fr.update({"k": d.hybrid["k"], "accuracy": d.hybrid["cls"]["accuracy"]})
-        fold_rows.append(fr)
+    fold_rows = _fold_rows(done, data.mode)
     histories = {f"r{d.split.repeat}f{d.split.fold}": h for d in done if (h := _history(d.model))}
     cm_cv = cm_test = np.zeros((0, 0), int)
     shap_imp, y_tr = None, np.zeros(0, int)
     fitted = done[0].model
     if is_hybrid:
         hy = [d.hybrid for d in done]
-        pred["cluster_true"] = np.concatenate([h["y_te"] for h in hy])
-        pred["cluster_pred"] = np.concatenate([h["y_hat"] for h in hy])
-        for name, key in (("centroid_", "per_cent"), ("oracle_", "per_orc")):
-            p = {m: np.concatenate([h[key][m] for h in hy]) for m in PROFILE_METRICS}
-            metrics.update(_subset_means(p, test.mode, f"{HYBRID}/test/", name))
-            pred = pred.assign(**{f"{name}{m}": v for m, v in p.items()})
-        profiles.update({"centroid": np.concatenate([h["A_cent"] for h in hy]),
-                         "oracle": np.concatenate([h["A_orc"] for h in hy])})
-        for c in _CLASSIFICATION:       # the mean over splits (each split has its own clustering)
-            metrics[f"{HYBRID}/test/all/{c}"] = float(np.mean([h["cls"][c] for h in hy]))
+        pred, cm_test = _hybrid_test_results(hy, test.mode, pred, metrics, profiles)
         ks = [h["k"] for h in hy]
-        if len(set(ks)) == 1:
-            cm_test = np.sum([h["cm"] for h in hy], axis=0)
-        if "ari_test" in hy[0]:
-            metrics[f"{HYBRID}/train/ari_intent"] = float(np.mean([h["ari_train"] for h in hy]))
-            metrics[f"{HYBRID}/test/all/ari_intent"] = float(np.mean([h["ari_test"] for h in hy]))
         shap_imp = pool_importance([h.get("shap") for h in hy])
         if cfg.name == "paper":
             y_tr = hy[0]["y_tr"]
@@ -365,13 +402,7 @@ def run_protocol(es: EventSet, model: Any, cfg: ProtocolConfig, seed: int = 0,
             metrics.update({f"{HYBRID}/folds/k_min": float(min(ks)), f"{HYBRID}/folds/k_max": float(max(ks))})
     if cfg.name == "cv":            # the logged model: refitted on all events
         t = time.perf_counter()
-        fitted = clone(model)
-        W = data.windows if needs_windows(model) else None
-        kw = {} if W is None else {"windows": W}
-        if is_hybrid and all_clusters is not None:
-            fitted.fit(data.contexts, A, clusters=all_clusters, **kw)
-        else:
-            fitted.fit(data.contexts, A, **kw)
+        fitted = _refit_all(model, data, is_hybrid, all_clusters)
         if is_hybrid:
             y_tr = fitted.labels_ if all_clusters is None else all_clusters[0]
             silhouette = silhouette or dict(getattr(getattr(fitted, "k_selection_", None), "scores_", {}) or {})

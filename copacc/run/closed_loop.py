@@ -116,17 +116,51 @@ def simulate_controllers(tcfg: Any, seed: int, trip: str, references: dict[str, 
     return res, n
 
 
-def run_closed_loop(cfg: DictConfig, run_dir: Path | None = None) -> ClosedLoopOutcome:
-    """Cross-fit the predictors, simulate every controller, check the known answer, log (module docstring)."""
+def _cross_fitted_references(cfg: DictConfig, ccfg: Any, pcfg: Any, es: Any, truth: pd.DataFrame, rows: np.ndarray,
+                              label: str) -> tuple[dict[str, tuple], np.ndarray]:
+    """Each predictor's reference for every event of the trip, fitted without the event's fold (plus the
+    oracle: the driver's own wish), as ``{name: (episode positions, profiles, durations, time gap,
+    assist alone)}``, and the events' folds."""
     from hydra.utils import instantiate
     from joblib import Parallel, delayed
     from sklearn.base import clone
+
+    from copacc.run.models import instantiate_model
+    names = [label] + [b for b in ccfg.baselines if b != label]
+    protos = {label: instantiate(cfg.model), **{b: instantiate_model(b, int(cfg.seed)) for b in names[1:]}}
+    fold = fold_of(truth.overridden.to_numpy(), int(ccfg.n_folds), int(cfg.seed))
+    base = np.isin(es.mode, list(pcfg.train_modes))
+    jobs = []
+    for f in range(int(ccfg.n_folds)):
+        held = rows[(fold == f) & (rows >= 0)]
+        train = np.flatnonzero(base & ~np.isin(np.arange(es.n), held))
+        for name in names:
+            jobs.append((name, f, held, train))
+    done = Parallel(n_jobs=int(cfg.n_jobs))(delayed(_fit_fold)(clone(protos[name]), es, train, held,
+                                                              int(ccfg.duration_neighbours))
+                                            for name, f, held, train in jobs)
+    pos_of_row = {int(r): int(p) for r, p in zip(rows, truth.episode) if r >= 0}
+    refs: dict[str, list] = {n_: [[], [], []] for n_ in names}
+    for (name, _f, held, _tr), (prof, dur) in zip(jobs, done):
+        refs[name][0].extend(pos_of_row[int(r)] for r in held)
+        refs[name][1].append(prof)
+        refs[name][2].append(dur)
+    references = {n_: (np.array(v[0], int), np.vstack(v[1]), np.concatenate(v[2]), np.nan, False)
+                  for n_, v in refs.items()}
+    references["oracle"] = (truth.episode.to_numpy(int), np.stack(truth.desired_profile.to_numpy()),
+                            truth.duration_s.to_numpy(float), np.nan, False)
+    return references, fold
+
+
+def run_closed_loop(cfg: DictConfig, run_dir: Path | None = None) -> ClosedLoopOutcome:
+    """Cross-fit the predictors, simulate every controller, check the known answer, log (module docstring)."""
+    from hydra.utils import instantiate
 
     from copacc.data.twin.dataset import chosen_episodes
     from copacc.evaluate.closed_loop import episode_metrics
     from copacc.run.checks import check_root_config
     from copacc.run.data import build_twin_config, get_eventset
-    from copacc.run.models import instantiate_model, model_label
+    from copacc.run.models import model_label
 
     check_root_config(cfg)
     if cfg.get("logs") or cfg.get("eventset"):
@@ -155,31 +189,9 @@ def run_closed_loop(cfg: DictConfig, run_dir: Path | None = None) -> ClosedLoopO
         _log.warning("closed loop: %d event(s) of %s have no EventSet row (skipped by the build): the predictors "
                      "cannot see their context and the generic ACC drives them", int((rows < 0).sum()), trip_id)
     label = model_label(cfg)
-    names = [label] + [b for b in ccfg.baselines if b != label]
-    protos = {label: instantiate(cfg.model), **{b: instantiate_model(b, int(cfg.seed)) for b in names[1:]}}
-    fold = fold_of(truth.overridden.to_numpy(), int(ccfg.n_folds), int(cfg.seed))
-    base = np.isin(es.mode, list(pcfg.train_modes))
-    jobs = []
-    for f in range(int(ccfg.n_folds)):
-        held = rows[(fold == f) & (rows >= 0)]
-        train = np.flatnonzero(base & ~np.isin(np.arange(es.n), held))
-        for name in names:
-            jobs.append((name, f, held, train))
     t = time.perf_counter()
-    done = Parallel(n_jobs=int(cfg.n_jobs))(delayed(_fit_fold)(clone(protos[name]), es, train, held,
-                                                              int(ccfg.duration_neighbours))
-                                            for name, f, held, train in jobs)
+    references, fold = _cross_fitted_references(cfg, ccfg, pcfg, es, truth, rows, label)
     timings["fit"] = time.perf_counter() - t
-    pos_of_row = {int(r): int(p) for r, p in zip(rows, truth.episode) if r >= 0}
-    refs: dict[str, list] = {n_: [[], [], []] for n_ in names}
-    for (name, _f, held, _tr), (prof, dur) in zip(jobs, done):
-        refs[name][0].extend(pos_of_row[int(r)] for r in held)
-        refs[name][1].append(prof)
-        refs[name][2].append(dur)
-    references = {n_: (np.array(v[0], int), np.vstack(v[1]), np.concatenate(v[2]), np.nan, False)
-                  for n_, v in refs.items()}
-    references["oracle"] = (truth.episode.to_numpy(int), np.stack(truth.desired_profile.to_numpy()),
-                            truth.duration_s.to_numpy(float), np.nan, False)
     if ccfg.assist_time_gap_s is not None:
         # every reference again with the overtaking assist, and the assist alone (the generic cruise law
         # over the duration model's window): the control that tells personalisation from the assist

@@ -6,8 +6,9 @@ fits in :data:`FUNCTION_LINES`. What is longer is listed in :data:`OVER_LIMIT` w
 reason whose code is back under the limit, and ``make docs`` renders :func:`size_table` into
 ``docs/architecture.md`` (nothing typed there).
 
-A module's size is its line count; a function's the lines from its ``def`` to its last line
-(decorators left out, nested functions inside their parent's count, methods named ``Class.method``).
+A module's size is its line count; a function's the lines from its ``def`` to its last line, its
+docstring left out (the numpydoc text and example the style asks for are not code to hold in one's
+head), decorators too; nested functions count inside their parent, methods are named ``Class.method``.
 Nothing is imported: the source is parsed with :mod:`ast`.
 
 Examples
@@ -45,10 +46,10 @@ OVER_LIMIT: dict[str, str] = {
     "data/twin/simulate.py": "the NumPy step loop (the reference of the compiled one) and its batch result",
     "data/twin/simulate.py::simulate_batch": "the NumPy step loop: phase transitions, the wish, the override "
                                              "and the pedals switch ~40 state arrays at once",
-    "data/twin/scenario.py::sample_encounters": "to split",
     # -- one concept each, a little past the mark ------------------------------------------------------
     "detect/detectors.py": "to split: the lane and the kinematic detector share one base of 200 lines",
     "evaluate/statistics.py": "the leaderboard's statistics: intervals, paired tests, Holm, ranks, Friedman",
+    "evaluate/protocol.py": "the two protocols (paper split, repeated CV): splits, fits, nested classifier CV, result",
     "tracking/runs.py": "MLflow runs: start, end, find; params, metrics, tags, datasets",
     "run/predict.py": "the prediction task: model loading, compatibility check, scoring, summary, tracking",
     "zoo/basic_decoders.py": "to split: the decoder contract and four light decoders",
@@ -61,21 +62,20 @@ OVER_LIMIT: dict[str, str] = {
     "run/calibration.py::write_calibration": "to split",
     "run/personalise.py::write_report": "to split",
     "run/results.py::write_results": "to split",
-    "evaluate/protocol.py::run_protocol": "to split",
-    "evaluate/leaderboard.py::build_board": "to split",
-    "data/ingest/readers_can.py::_decode_frames": "to split",
-    "data/ingest/readers_mdf.py::read_mdf4": "to split",
-    "data/ingest/can_lead.py::lead_from_tracks": "to split",
-    "data/build.py::build_eventset": "to split",
-    "run/closed_loop.py::run_closed_loop": "to split",
-    "run/fleet.py::run_fleet": "to split",
-    "run/train.py::fit_and_log": "to split",
 }
 
 
 def _root() -> Path:
     import copacc
     return Path(copacc.__file__).resolve().parent
+
+
+def _docstring_lines(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
+    """How many lines the docstring of ``fn`` takes (0 without one)."""
+    first = fn.body[0] if fn.body else None
+    if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant) and isinstance(first.value.value, str):
+        return first.end_lineno - first.lineno + 1
+    return 0
 
 
 def _functions(tree: ast.Module) -> list[tuple[str, int]]:
@@ -86,7 +86,7 @@ def _functions(tree: ast.Module) -> list[tuple[str, int]]:
         for child in ast.iter_child_nodes(node):
             if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 name = prefix + child.name
-                out.append((name, child.end_lineno - child.lineno + 1))
+                out.append((name, child.end_lineno - child.lineno + 1 - _docstring_lines(child)))
                 visit(child, name + ".")
             elif isinstance(child, ast.ClassDef):
                 visit(child, prefix + child.name + ".")

@@ -180,12 +180,35 @@ def _plain(node: Any) -> Any:
     return OmegaConf.to_container(node, resolve=True) if isinstance(node, DictConfig) else node
 
 
+def _driver_splits(es: Any, modes: list[str], fc: FleetConfig, seed: int) -> tuple[dict[str, Any], pd.DataFrame]:
+    """Each driver's train / test split of its events of ``modes`` (drivers in sorted order, at most
+    ``fc.max_drivers``), and the drivers skipped (too few training events, no test event) with the reason."""
+    from copacc.evaluate.fleet import split_driver
+    rows_tm = np.flatnonzero(np.isin(es.mode, modes))
+    drivers_all = sorted(set(es.driver[rows_tm].tolist()))
+    if fc.max_drivers is not None:
+        drivers_all = drivers_all[: fc.max_drivers]
+    splits, skipped = {}, []
+    for i, d in enumerate(drivers_all):
+        r = rows_tm[es.driver[rows_tm] == d]
+        sp = split_driver(d, r, es.mode[r], fc.test_size, seed=seed * 100003 + i)
+        if len(sp.train) < fc.min_train_events or len(sp.test) == 0:
+            skipped.append({"driver": d, "n_events": len(r), "reason":
+                            f"{len(sp.train)} training event(s) (< fleet.min_train_events={fc.min_train_events})"
+                            if len(sp.train) < fc.min_train_events else "no test event"})
+            continue
+        splits[d] = sp
+    for s in skipped:
+        _log.warning("fleet: driver %s skipped: %s", s["driver"], s["reason"])
+    return splits, pd.DataFrame(skipped, columns=["driver", "n_events", "reason"])
+
+
 def run_fleet(cfg: DictConfig) -> FleetOutcome:
     """Run the fleet job of ``cfg`` (root config with ``fleet`` and ``engine``); see the module docstring."""
     from hydra.utils import instantiate
 
     from copacc.engine import TaskStore, run_keyed
-    from copacc.evaluate.fleet import driver_folds, shrinkage_prior, split_driver
+    from copacc.evaluate.fleet import driver_folds, shrinkage_prior
     from copacc.run.data import get_eventset
     from copacc.run.models import model_label
 
@@ -201,23 +224,7 @@ def run_fleet(cfg: DictConfig) -> FleetOutcome:
     with engine:
         es, ds, es_dir = get_eventset(cfg, engine=engine)
         t_data = time.time() - t0                            # the twin / EventSet: cached, resumed or built
-        rows_tm = np.flatnonzero(np.isin(es.mode, modes))
-        drivers_all = sorted(set(es.driver[rows_tm].tolist()))
-        if fc.max_drivers is not None:
-            drivers_all = drivers_all[: fc.max_drivers]
-        splits, skipped = {}, []
-        for i, d in enumerate(drivers_all):
-            r = rows_tm[es.driver[rows_tm] == d]
-            sp = split_driver(d, r, es.mode[r], fc.test_size, seed=int(cfg.seed) * 100003 + i)
-            if len(sp.train) < fc.min_train_events or len(sp.test) == 0:
-                skipped.append({"driver": d, "n_events": len(r), "reason":
-                                f"{len(sp.train)} training event(s) (< fleet.min_train_events={fc.min_train_events})"
-                                if len(sp.train) < fc.min_train_events else "no test event"})
-                continue
-            splits[d] = sp
-        skipped_df = pd.DataFrame(skipped, columns=["driver", "n_events", "reason"])
-        for s in skipped:
-            _log.warning("fleet: driver %s skipped: %s", s["driver"], s["reason"])
+        splits, skipped_df = _driver_splits(es, modes, fc, int(cfg.seed))
         drivers = list(splits)
         if len(drivers) < fc.population_folds:
             raise ValueError(f"{es_dir}: {len(drivers)} usable driver(s) (drivers in the EventSet: "

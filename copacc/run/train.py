@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -165,6 +165,47 @@ def register_run_model(model_uri: str, run_id: str, label: str, fingerprint: str
     return name, version
 
 
+def _reused_run(cfg: DictConfig, experiment: str, key: str, label: str, fingerprint: str) -> TrainOutcome | None:
+    """The run of ``experiment`` with run key ``key`` (registered now if ``cfg.register`` asks and it is
+    not yet), or None; its ``seconds`` are the caller's to set."""
+    from copacc import tracking
+    tracking.setup(experiment)
+    found = tracking.find_runs(experiment, {TAG_RUN_KEY: key})
+    if not found:
+        return None
+    run = found[0]
+    _log.info("reused run %s (%s): same configuration, seed, data and code; reuse=false trains again",
+              run.info.run_id, run.info.run_name)
+    if bool(cfg.get("register", False)) and "registered_model" not in run.data.tags:
+        name, version = register_run_model(f"runs:/{run.info.run_id}/model", run.info.run_id, label,
+                                           fingerprint, str(cfg.protocol.name), dict(run.data.metrics))
+        tracking.set_tags({"registered_model": f"{name}/{version}"}, run_id=run.info.run_id)
+    return TrainOutcome(run.info.run_id, dict(run.data.metrics), reused=True, label=label, seconds=0.0)
+
+
+def _log_result(res: Any, es: Any, cfg: DictConfig, pcfg: Any, run_id: str, label: str, fig_dir: Path) -> None:
+    """Log a protocol result into the active run: metrics, epoch curves, figures (drawn into ``fig_dir``),
+    tables, the model (checked to reload identically) and, if ``cfg.register``, its registration."""
+    from copacc import plots, tracking
+    tracking.log_metrics(res.metrics)
+    for split, hist in res.histories.items():
+        tracking.log_history(f"epochs/{split}/train_loss", [a for a, _ in hist])
+        tracking.log_history(f"epochs/{split}/val_loss", [b for _, b in hist])
+    with plots.captioned(f"run {run_id[:8]} · {label} · seed {cfg.seed} · protocol {pcfg.name}"):
+        for p in _figures(res, es, fig_dir, int(pcfg.n_overlays)):
+            tracking.log_figure(p)
+    tracking.log_table(res.predictions, "predictions")
+    tracking.log_table(_profiles_table(res), "profiles", fmt="parquet")
+    tracking.log_table(res.folds, "folds")
+    if res.shap_importance is not None:
+        tracking.log_table(res.shap_importance, "shap_importance")
+    same, model_uri = _log_model_checked(res)
+    tracking.log_metrics({"check/model_reload_identical": same})
+    if bool(cfg.get("register", False)):
+        name, version = register_run_model(model_uri, run_id, label, es.fingerprint, str(pcfg.name), res.metrics)
+        tracking.set_tags({"registered_model": f"{name}/{version}"})
+
+
 def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None, run_name: str | None = None,
                 extra_tags: dict[str, str] | None = None, label: str | None = None,
                 reuse: bool | None = None) -> TrainOutcome:
@@ -174,7 +215,7 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
     ``extra_tags`` override the default name, configuration label and add tags; ``reuse`` overrides
     ``cfg.reuse`` (a search trial is always trained).
     """
-    from copacc import plots, tracking
+    from copacc import tracking
     from copacc.evaluate.protocol import run_protocol
     from copacc.run.checks import check_root_config
     from copacc.run.data import get_eventset, truth_intents
@@ -200,18 +241,9 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
     timings["data"] = time.perf_counter() - t
     key = run_key(cid, int(cfg.seed), es.fingerprint, code)
     if bool(cfg.get("reuse", True) if reuse is None else reuse):
-        tracking.setup(experiment)
-        found = tracking.find_runs(experiment, {TAG_RUN_KEY: key})
-        if found:
-            run = found[0]
-            _log.info("reused run %s (%s): same configuration, seed, data and code; reuse=false trains again",
-                      run.info.run_id, run.info.run_name)
-            if bool(cfg.get("register", False)) and "registered_model" not in run.data.tags:
-                name, version = register_run_model(f"runs:/{run.info.run_id}/model", run.info.run_id, label,
-                                                   es.fingerprint, str(cfg.protocol.name), dict(run.data.metrics))
-                tracking.set_tags({"registered_model": f"{name}/{version}"}, run_id=run.info.run_id)
-            return TrainOutcome(run.info.run_id, dict(run.data.metrics), reused=True, label=label,
-                                seconds=time.perf_counter() - t_start)
+        found = _reused_run(cfg, experiment, key, label, es.fingerprint)
+        if found is not None:
+            return replace(found, seconds=time.perf_counter() - t_start)
     tags.update({TAG_RUN_KEY: key, tracking.TAG_FINGERPRINT: es.fingerprint, "eventset": str(es_dir)})
     with tracking.start_run(experiment, run_name=name, tags=tags, parent_run_id=parent_run_id) as active:
         run_id = active.info.run_id
@@ -231,23 +263,7 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
         timings["protocol"] = time.perf_counter() - t
         timings.update({k.replace("_s", ""): v for k, v in res.timings.items()})
         t = time.perf_counter()
-        tracking.log_metrics(res.metrics)
-        for split, hist in res.histories.items():
-            tracking.log_history(f"epochs/{split}/train_loss", [a for a, _ in hist])
-            tracking.log_history(f"epochs/{split}/val_loss", [b for _, b in hist])
-        with plots.captioned(f"run {run_id[:8]} · {label} · seed {cfg.seed} · protocol {pcfg.name}"):
-            for p in _figures(res, es, run_dir / "figures", int(pcfg.n_overlays)):
-                tracking.log_figure(p)
-        tracking.log_table(res.predictions, "predictions")
-        tracking.log_table(_profiles_table(res), "profiles", fmt="parquet")
-        tracking.log_table(res.folds, "folds")
-        if res.shap_importance is not None:
-            tracking.log_table(res.shap_importance, "shap_importance")
-        same, model_uri = _log_model_checked(res)
-        tracking.log_metrics({"check/model_reload_identical": same})
-        if bool(cfg.get("register", False)):
-            name, version = register_run_model(model_uri, run_id, label, es.fingerprint, str(pcfg.name), res.metrics)
-            tracking.set_tags({"registered_model": f"{name}/{version}"})
+        _log_result(res, es, cfg, pcfg, run_id, label, run_dir / "figures")
         timings["logging"] = time.perf_counter() - t
         tracking.log_metrics({f"time/{k}_s": v for k, v in timings.items()})
     return TrainOutcome(run_id, dict(res.metrics), reused=False, label=label, seconds=time.perf_counter() - t_start,

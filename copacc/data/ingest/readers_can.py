@@ -89,6 +89,56 @@ _log = logging.getLogger(__name__)
 PathLike = str | os.PathLike[str]
 
 
+def _frames_of(source: str, allowed: np.ndarray, ids: np.ndarray, bus: np.ndarray, msg: Any, want_bus: str | None,
+               canon: str, src_text: str) -> np.ndarray:
+    """Positions of the allowed frames of message ``msg`` (on ``want_bus``; without a bus, the id must
+    occur on one bus only: the same id may be another message elsewhere)."""
+    sel = allowed & (ids == msg.frame_id)
+    if want_bus is not None:
+        sel &= bus == want_bus
+    elif sel.any():
+        on = sorted(set(bus[sel].tolist()))
+        if len(on) > 1:
+            raise CanReadError(f"{source}: channel {canon!r}: frames with id 0x{msg.frame_id:X} ({msg.name}) "
+                               f"occur on buses {on}; the same id may be another message on another bus — "
+                               f"restrict the source to one bus, e.g. '{on[0]}:{src_text}'")
+    return np.flatnonzero(sel)
+
+
+def _decode_message(source: str, msg: Any, idx: np.ndarray, payloads: Sequence[bytes], t_rel: np.ndarray,
+                    meta: dict[str, Any]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Decode the frames ``idx`` of message ``msg``: the times of the decoded ones and each signal's
+    values (NaN for a non-numeric value). Short payloads are padded with 0x00 and counted in
+    ``meta["padded_frames"]``; a frame that cannot be decoded is skipped and counted in
+    ``meta["decode_errors"]`` (the first one logged)."""
+    length = msg.length
+    cols: dict[str, list[float]] = {s.name: [] for s in msg.signals}
+    keep = []
+    n_pad = n_err = 0
+    for i in idx:
+        p = bytes(payloads[i])
+        if len(p) < length:
+            n_pad += 1
+            p = _pad(p, length)
+        try:
+            d = msg.decode(p, decode_choices=False, scaling=True)
+        except Exception as err:  # noqa: BLE001 - a corrupt frame must not stop the read; it is counted
+            n_err += 1
+            if n_err == 1:
+                _log.warning("%s: frame %d (%s, t=%.6f s) cannot be decoded: %s", source, i, msg.name,
+                             t_rel[i], err)
+            continue
+        keep.append(i)
+        for s in cols:
+            v = d.get(s, np.nan)
+            cols[s].append(float(v) if isinstance(v, (int, float)) else np.nan)
+    if n_pad:
+        meta["padded_frames"][msg.name] = meta["padded_frames"].get(msg.name, 0) + n_pad
+    if n_err:
+        meta["decode_errors"][msg.name] = n_err
+    return t_rel[np.asarray(keep, dtype=np.int64)], {s: np.asarray(v, float) for s, v in cols.items()}
+
+
 def _decode_frames(source: str, t_abs: np.ndarray, bus: np.ndarray, ids: np.ndarray,
                    payloads: Sequence[bytes], dbcs: list[tuple[Path, Any]], plans: list[_Plan],
                    channel_map: ChannelMap, buses: Sequence[str] | None, fmt: str) -> RawLog:
@@ -118,49 +168,13 @@ def _decode_frames(source: str, t_abs: np.ndarray, bus: np.ndarray, ids: np.ndar
     cache: dict[tuple[str, str | None], tuple[np.ndarray, dict[str, np.ndarray]]] = {}
 
     def frames_of(msg: Any, want_bus: str | None, canon: str, src_text: str) -> np.ndarray:
-        sel = allowed & (ids == msg.frame_id)
-        if want_bus is not None:
-            sel &= bus == want_bus
-        elif sel.any():
-            on = sorted(set(bus[sel].tolist()))
-            if len(on) > 1:
-                raise CanReadError(f"{source}: channel {canon!r}: frames with id 0x{msg.frame_id:X} ({msg.name}) "
-                                   f"occur on buses {on}; the same id may be another message on another bus — "
-                                   f"restrict the source to one bus, e.g. '{on[0]}:{src_text}'")
-        return np.flatnonzero(sel)
+        return _frames_of(source, allowed, ids, bus, msg, want_bus, canon, src_text)
 
     def decode(msg: Any, want_bus: str | None, idx: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        key = (msg.name, want_bus)
-        if key in cache:
-            return cache[key]
-        length = msg.length
-        cols: dict[str, list[float]] = {s.name: [] for s in msg.signals}
-        keep = []
-        n_pad = n_err = 0
-        for i in idx:
-            p = bytes(payloads[i])
-            if len(p) < length:
-                n_pad += 1
-                p = _pad(p, length)
-            try:
-                d = msg.decode(p, decode_choices=False, scaling=True)
-            except Exception as err:  # noqa: BLE001 - a corrupt frame must not stop the read; it is counted
-                n_err += 1
-                if n_err == 1:
-                    _log.warning("%s: frame %d (%s, t=%.6f s) cannot be decoded: %s", source, i, msg.name,
-                                 t_rel[i], err)
-                continue
-            keep.append(i)
-            for s in cols:
-                v = d.get(s, np.nan)
-                cols[s].append(float(v) if isinstance(v, (int, float)) else np.nan)
-        if n_pad:
-            meta["padded_frames"][msg.name] = meta["padded_frames"].get(msg.name, 0) + n_pad
-        if n_err:
-            meta["decode_errors"][msg.name] = n_err
-        out = (t_rel[np.asarray(keep, dtype=np.int64)], {s: np.asarray(v, float) for s, v in cols.items()})
-        cache[key] = out
-        return out
+        key = (msg.name, want_bus)             # a message read by several channels is decoded once
+        if key not in cache:
+            cache[key] = _decode_message(source, msg, idx, payloads, t_rel, meta)
+        return cache[key]
 
     lead: LeadTrack | None = None
     for plan in plans:

@@ -31,7 +31,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from copacc.data.twin.config import DriverConfig, TwinConfig
+from copacc.data.twin.config import DriverConfig, TrafficConfig, TwinConfig
 
 __all__ = ["Encounters", "sample_encounters", "concat_encounters", "lognormal_mean_sd", "TRIP_CODES",
            "SIGNAL_BEFORE", "SIGNAL_AFTER", "SIGNAL_NONE"]
@@ -131,6 +131,27 @@ def _signals(rng: np.random.Generator, n: int, d: DriverConfig) -> tuple[np.ndar
     return mode, np.where(mode == SIGNAL_AFTER, after, lead)
 
 
+def _lead_episodes(rng: np.random.Generator, tr: TrafficConfig, max_episode_s: float, v_lead: np.ndarray,
+                   is_truck: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The lead's speed episodes (Poisson arrivals: times, speed changes, accelerations, each (n, M)) and
+    its platoon (vehicles, length in m, each (n,)), drawn in this order from ``rng``."""
+    n = len(v_lead)
+    M = int(math.ceil(max_episode_s / 60.0 * tr.lead_episode_rate_per_min * 1.5)) + 4
+    if tr.lead_episode_rate_per_min > 0:
+        gaps = rng.exponential(60.0 / tr.lead_episode_rate_per_min, (n, M))
+    else:
+        gaps = np.full((n, M), 1e9)
+    ep_t = np.cumsum(gaps, axis=1)
+    ep_dv = rng.uniform(*tr.lead_episode_speed_change_mps, (n, M))
+    ep_dv = np.maximum(v_lead[:, None] + ep_dv, _MIN_LEAD_TARGET_MPS) - v_lead[:, None]
+    ep_acc = rng.uniform(*tr.lead_episode_accel_mps2, (n, M))
+    in_platoon = rng.random(n) < tr.lead_platoon_prob
+    n_plat = np.where(in_platoon, rng.integers(tr.lead_platoon_size[0], tr.lead_platoon_size[1] + 1, n), 1)
+    veh_len = np.where(is_truck, tr.truck_length_m, tr.car_length_m)
+    lead_len = n_plat * veh_len + (n_plat - 1) * tr.lead_platoon_gap_s * v_lead
+    return ep_t, ep_dv, ep_acc, n_plat, lead_len
+
+
 def sample_encounters(trip_code: np.ndarray, cfg: TwinConfig, d: DriverConfig,
                       rng: np.random.Generator) -> Encounters:
     """Draw ``len(trip_code)`` encounters for driver ``d``; draws are made in a fixed order."""
@@ -181,20 +202,7 @@ def sample_encounters(trip_code: np.ndarray, cfg: TwinConfig, d: DriverConfig,
     z2 = rng.normal(0.0, 1.0, (2, n))
     anticipates = rng.random(n) < d.anticipation_prob
     hesitates = rng.random(n) < d.hesitation_prob
-    # --- lead speed episodes (Poisson arrivals) and platoons
-    M = int(math.ceil(cfg.sim.max_episode_s / 60.0 * tr.lead_episode_rate_per_min * 1.5)) + 4
-    if tr.lead_episode_rate_per_min > 0:
-        gaps = rng.exponential(60.0 / tr.lead_episode_rate_per_min, (n, M))
-    else:
-        gaps = np.full((n, M), 1e9)
-    ep_t = np.cumsum(gaps, axis=1)
-    ep_dv = rng.uniform(*tr.lead_episode_speed_change_mps, (n, M))
-    ep_dv = np.maximum(v_lead[:, None] + ep_dv, _MIN_LEAD_TARGET_MPS) - v_lead[:, None]
-    ep_acc = rng.uniform(*tr.lead_episode_accel_mps2, (n, M))
-    in_platoon = rng.random(n) < tr.lead_platoon_prob
-    n_plat = np.where(in_platoon, rng.integers(tr.lead_platoon_size[0], tr.lead_platoon_size[1] + 1, n), 1)
-    veh_len = np.where(is_truck, tr.truck_length_m, tr.car_length_m)
-    lead_len = n_plat * veh_len + (n_plat - 1) * tr.lead_platoon_gap_s * v_lead
+    ep_t, ep_dv, ep_acc, n_plat, lead_len = _lead_episodes(rng, tr, cfg.sim.max_episode_s, v_lead, is_truck)
     # --- human signals and reaction times, latent intent
     s_out_mode, s_out = _signals(rng, n, d)
     s_ret_mode, s_ret = _signals(rng, n, d)
