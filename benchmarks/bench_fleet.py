@@ -315,8 +315,12 @@ def within_ss(A: np.ndarray, labels: np.ndarray) -> float:
 
 
 def warm_up(args: argparse.Namespace) -> None:
-    """Run the fit stages once on 90 synthetic events, untimed: imports and first-call set-up (OpenMP
+    """Simulate a 3-event twin and run the fit stages once on 90 synthetic events, untimed: imports,
+    numba's compile of the twin's kernel (or its load from numba's cache) and first-call set-up (OpenMP
     pools, scipy/sklearn modules) are not charged to the smallest size."""
+    from copacc.data.twin.dataset import simulate_dataset
+    with tempfile.TemporaryDirectory(prefix="copacc-bench-fleet-warm-") as tmp:
+        simulate_dataset(twin_config(3), args.seed, Path(tmp), n_jobs=1, progress=False)
     rng = np.random.default_rng(0)
     A = np.repeat(np.eye(3, 100) * 2.0, 30, axis=0) + 0.1 * rng.standard_normal((90, 100))
     X = np.repeat(np.eye(3, 11), 30, axis=0) + 0.1 * rng.standard_normal((90, 11))
