@@ -70,7 +70,7 @@ crossover: $(STAMP)
 	$(PY) -m copacc.cli.crossover
 
 # Does it personalise? The counterfactual validation and the closed loop on twin seeds 0-2, then
-# docs/personalisation.md and the README's personalisation block (copacc.run.personalise).
+# docs/personalisation.md and the README's personalisation block (copacc.report.personalise).
 personalise: $(STAMP)
 	$(PY) -m copacc.cli.personalise
 
@@ -86,7 +86,7 @@ fleet: $(STAMP)
 	$(PY) -m copacc.cli.fleet experiment=fleet $(FLEET_ARGS)
 	$(PY) -m copacc.cli.fleet_page
 
-# Rewrite the generated blocks of README.md and docs/*.md from the default twin (copacc.run.docs).
+# Rewrite the generated blocks of README.md and docs/*.md from the default twin (copacc.report.docs).
 docs: $(STAMP)
 	$(PY) -m copacc.cli.docs
 

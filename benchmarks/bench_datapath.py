@@ -135,7 +135,7 @@ def main() -> None:
     print(table)
     if args.readme:
         sys.path.insert(0, str(ROOT))
-        from copacc.run.docs import write_block
+        from copacc.report.blocks import write_block
         body = (f"Measured by `python benchmarks/bench_datapath.py --base {args.base} --head {args.head} "
                 f"--fleet-drivers {args.fleet_drivers} --warm-runs {args.warm_runs} --readme` on {time.strftime('%Y-%m-%d')} "
                 f"({os.cpu_count()} cores, load {load:.2f} at the end; twin and fleet simulated with 2 workers, "

@@ -449,7 +449,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
                 f"per stage{f' over the sizes of at least {args.exponent_min:,.0f} events' if args.exponent_min else ''}; memory: peak RSS of the process and its workers during the stage. "
                 f"Hybrid fit: minibatch_ward, K = {args.k}, hist gradient boosting, ridge decoder.\n\n"
                 + table + ("\n\n" + verdict if verdict else ""))
-        from copacc.run.docs import write_block
+        from copacc.report.blocks import write_block
         try:
             write_block(ROOT / "docs" / "scale.md", "bench-fleet", body)
         except ValueError as err:

@@ -46,7 +46,7 @@ def main() -> None:
     print(row)
     table = markdown([row])
     print(table)
-    from copacc.run.docs import write_block
+    from copacc.report.blocks import write_block
     write_block(ROOT / "docs" / "validation.md", "bench-personalise",
                 f"Measured by `python benchmarks/bench_personalise.py` (default twin, seed 0, data cached; "
                 f"{time.strftime('%Y-%m-%d')}, this 2-core machine): validation {t_v:.0f} s + closed loop {t_c:.0f} s "

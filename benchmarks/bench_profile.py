@@ -205,7 +205,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
     table = markdown(rows)
     print(table)
     if args.readme:
-        from copacc.run.docs import write_block
+        from copacc.report.blocks import write_block
         flags = f"--drivers {args.drivers}" + (" --no-warm" if args.no_warm else "")
         warm = "" if args.no_warm else (f"; the warm run: `python -m copacc.cli.train {' '.join(WARM)}` on cached "
                                         f"data under `python -m cProfile`")

@@ -169,7 +169,7 @@ def main() -> None:
         body += ("\n\n" + verdict + "\n\nWhere the exported hybrid's time goes (each stage as its own graph, "
                  "measured after the naive calls, p50):\n\n" + st)
     if not args.no_readme:
-        from copacc.run.docs import write_block
+        from copacc.report.blocks import write_block
         write_block(ROOT / "docs" / "export.md", "bench-serve", body)
 
 

@@ -102,7 +102,7 @@ def main() -> None:
           f"(ratio {ratio:.2f})")
     if args.readme:
         sys.path.insert(0, str(ROOT))
-        from copacc.run.docs import write_block
+        from copacc.report.blocks import write_block
         body = (f"Measured by `python benchmarks/bench_tests.py --base {args.base} --head {args.head} --readme` "
                 f"({cpu} cores; cold: no pytest cache, an empty numba cache, {args.workers} xdist workers):\n\n"
                 f"{table}\n\nRatio HEAD / base: {ratio:.2f}.")

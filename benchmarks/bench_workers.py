@@ -162,7 +162,7 @@ def main(argv: list[str] | None = None) -> list[dict[str, Any]]:
                 f"at the start; every variant a fresh interpreter, BLAS and OpenMP on one thread; the same "
                 f"EventSet, {results[0]['kept']:,} events kept, from every variant). `cpu_s`: user + system "
                 f"time of the process and its Dask workers during the stage.\n\n" + table)
-        from copacc.run.docs import write_block
+        from copacc.report.blocks import write_block
         write_block(ROOT / "docs" / "scale.md", "bench-workers", body)
     return rows
 

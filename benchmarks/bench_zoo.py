@@ -121,7 +121,7 @@ def main() -> None:
     lines.append(f"\nOver {LIMIT_S:.0f} s: {', '.join(slow) or 'none'}.")
     print("\n".join(lines))
     if args.only is None:            # the full table is the one of docs/zoo.md
-        from copacc.run.docs import write_block
+        from copacc.report.blocks import write_block
         write_block(ROOT / "docs" / "zoo.md", "bench-zoo", "\n".join(lines))
 
 

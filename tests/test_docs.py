@@ -7,8 +7,8 @@ from __future__ import annotations
 import pytest
 
 from copacc.cli.docs import pages
-from copacc.run.docs import GENERATORS, blocks, compute, read_record, record_differences, render
-from copacc.run.results import _END, _START
+from copacc.report.docs import GENERATORS, blocks, compute, read_record, record_differences, render
+from copacc.report.results import _END, _START
 from tests.conftest import ROOT
 
 PAGES = {p.relative_to(ROOT).as_posix(): p.read_text() for p in pages(ROOT) if p.is_file()}

@@ -7,7 +7,7 @@ Usage::
     python -m copacc.cli.calibration --seeds 0,1,2   # more data sets (twin seeds)
 
 The paper pipeline and every end-to-end baseline under ``protocol=cv`` on the default twin, into the
-MLflow experiment ``calibration``; see :mod:`copacc.run.calibration`.
+MLflow experiment ``calibration``; see :mod:`copacc.run.calibration` (the task) and :mod:`copacc.report.calibration` (the page).
 """
 
 from __future__ import annotations
@@ -27,7 +27,8 @@ def main(argv: list[str] | None = None) -> Path:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     log = logging.getLogger("copacc.calibration")
-    from copacc.run.calibration import run_calibration, write_calibration
+    from copacc.report.calibration import write_calibration
+    from copacc.run.calibration import run_calibration
     t = time.perf_counter()
     sweep_s = None if args.no_sweep else run_calibration(seeds=args.seeds, extra=args.overrides)
     out = write_calibration(args.docs, args.readme, command_s=sweep_s)

@@ -9,7 +9,7 @@ Usage::
                                                  # then write the page from the sweep and its repairs
     python -m copacc.cli.crossover --no-sweep --parent ID1,ID2   # the page from given sweeps (oldest first)
 
-See :mod:`copacc.run.crossover`.
+See :mod:`copacc.run.crossover` (the task) and :mod:`copacc.report.crossover` (the page).
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ __all__ = ["main"]
 
 def main(argv: list[str] | None = None) -> Path:
     """Command line (see module docstring); returns the page written."""
-    from copacc.run.crossover import LEVELS, SEEDS, repair_sweep, run_crossover, write_crossover
+    from copacc.report.crossover import write_crossover
+    from copacc.run.crossover import LEVELS, SEEDS, repair_sweep, run_crossover
     ap = sweep_page_parser("Sweep the twin's latent intent and write docs/crossover.md.", seeds=SEEDS,
                            seeds_help="twin seeds (data sets) per level")
     ap.add_argument("--levels", default=",".join(map(str, LEVELS)),

@@ -1,4 +1,4 @@
-"""``make docs``: rewrite the generated blocks of ``README.md`` and ``docs/*.md`` (:mod:`copacc.run.docs`).
+"""``make docs``: rewrite the generated blocks of ``README.md`` and ``docs/*.md`` (:mod:`copacc.report.docs`).
 
 Usage::
 
@@ -32,7 +32,7 @@ def _records(records: dict[str, dict], check: bool) -> tuple[dict[str, dict], in
 
     Returns the records to render the pages from (``check``: the stored ones) and how many drifted
     beyond the determinism contract."""
-    from copacc.run.docs import GENERATORS, read_record, record_differences, write_record
+    from copacc.report.docs import GENERATORS, read_record, record_differences, write_record
     out, drift = dict(records), 0
     for n, rec in records.items():
         if not GENERATORS[n].data:
@@ -61,8 +61,8 @@ def main(argv: list[str] | None = None) -> int:
     from hydra import compose, initialize_config_dir
 
     from copacc.paths import CONF_DIR
+    from copacc.report.docs import blocks, compute, fill, render
     from copacc.run.data import get_eventset
-    from copacc.run.docs import blocks, compute, fill, render
     texts = {p: p.read_text() for p in pages() if p.is_file()}
     names = {n for t in texts.values() for n in blocks(t) if not n.startswith("bench-")}
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):

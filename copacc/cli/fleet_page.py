@@ -5,7 +5,7 @@ Usage::
     python -m copacc.cli.fleet_page                 # newest FINISHED run of the experiment `fleet`
     python -m copacc.cli.fleet_page --run-id <id>   # that run
 
-See :mod:`copacc.run.fleet_page`; the run comes from ``python -m copacc.cli.fleet experiment=fleet``.
+See :mod:`copacc.report.fleet`; the run comes from ``python -m copacc.cli.fleet experiment=fleet``.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--readme", type=Path, default=Path("README.md"))
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    from copacc.run.fleet_page import write_fleet_page
+    from copacc.report.fleet import write_fleet_page
     out = write_fleet_page(args.docs, args.readme, args.experiment, args.run_id)
     logging.getLogger("copacc.fleet").info("written %s", out)
     return out

@@ -6,7 +6,7 @@ Usage::
     python -m copacc.cli.personalise --seeds 0,1,2,3,4 model=gpr
     python -m copacc.cli.personalise --no-run           # only rewrite the page from the store's newest runs
 
-See :mod:`copacc.run.personalise`.
+See :mod:`copacc.run.personalise` (the task) and :mod:`copacc.report.personalise` (the page).
 """
 
 from __future__ import annotations
@@ -30,7 +30,8 @@ def main(argv: list[str] | None = None) -> Path:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     import tempfile
 
-    from copacc.run.personalise import from_store, run_seeds, write_report
+    from copacc.report.personalise import write_report
+    from copacc.run.personalise import from_store, run_seeds
     seeds = [int(s) for s in args.seeds.split(",") if s.strip()]
     if len(seeds) < 1:
         ap.error("--seeds: give at least one seed")

@@ -6,7 +6,7 @@ Usage::
     python -m copacc.cli.results --no-sweep      # only rewrite the pages from the store
     python -m copacc.cli.results --seeds 0,1,2   # more data sets (twin seeds)
 
-See :mod:`copacc.run.results`.
+See :mod:`copacc.run.results` (the task) and :mod:`copacc.report.results` (the page).
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap = sweep_page_parser("Run the default leaderboard and write docs/results.md.")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    from copacc.run.results import run_default_sweep, write_results
+    from copacc.report.results import write_results
+    from copacc.run.results import run_default_sweep
     if not args.no_sweep:
         run_default_sweep(seeds=args.seeds, extra=args.overrides)
     out = write_results(args.docs, args.readme)

@@ -1,7 +1,7 @@
 """copacc's layers as the code has them: which package imports which, read from the source.
 
 :func:`import_graph` parses every module of the installed copacc (``ast``, nothing is imported) and
-counts the imports from one top-level package (``cli``, ``run``, ``search``, ``evaluate``, ``zoo``,
+counts the imports from one top-level package (``cli``, ``report``, ``run``, ``search``, ``evaluate``, ``zoo``,
 ``data``, ``detect``, ``tracking``, and the top-level modules as ``core``) to another. :data:`LAYERS`
 is the intended order, from the entry points down: a package may import only packages of its own
 layer or below. :func:`upward_imports` lists the imports that break it (a test keeps the list
@@ -32,6 +32,7 @@ __all__ = ["LAYERS", "ROLES", "package_of", "import_graph", "upward_imports", "l
 #: the layers, top (entry points) to bottom (foundations); packages in one layer may import each other
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("cli",),                        # thin Hydra / argparse wrappers
+    ("report",),                     # the page writers: each docs/ page one module, the shared block writer
     ("run", "search"),               # the tasks: train-and-log, sweeps, leaderboard, results, the Optuna search
     ("evaluate", "export"),          # protocols, metrics, statistics, the leaderboard's tables; ONNX export, the fast runtime
     ("zoo",),                        # the models: every stage and end-to-end baseline
@@ -40,10 +41,12 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 )
 
 
-#: what each package holds (the layer table of docs/architecture.md; ``cli``, ``run`` and ``core`` also list
+#: what each package holds (the layer table of docs/architecture.md; ``cli``, ``report``, ``run`` and ``core`` also list
 #: their modules, read from the source)
 ROLES: dict[str, str] = {
     "cli": "thin wrappers, one command each (`python -m copacc.cli.<name>`)",
+    "report": "the page writers, each page of docs/ one module, reading what the tasks recorded; `blocks`: "
+              "the block writer they share",
     "run": "the tasks as functions, called by the commands",
     "search": "the Optuna search (space, sampler, pruning, storage, records)",
     "evaluate": "protocols (paper 80/20, repeated CV), splits, metrics, SHAP, statistics, the leaderboard's tables",
@@ -161,7 +164,7 @@ def layers_table() -> str:
         roles = []
         for p in layer:
             role = f"{p}: {ROLES[p]}" if len(layer) > 1 else ROLES[p]
-            if p in ("cli", "run", "core"):
+            if p in ("cli", "report", "run", "core"):
                 role += " — " + ", ".join(f"`{m}`" for m in _module_names(p))
             roles.append(role)
         lines.append(f"| {i + 1} | {pkgs} | " + "; ".join(roles) + " |")

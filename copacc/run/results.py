@@ -1,13 +1,10 @@
-"""The default leaderboard and the results page: ``make results``.
+"""The default leaderboard's sweep: the task of ``make results`` (its page: :mod:`copacc.report.results`).
 
 :func:`run_default_sweep` runs :data:`DEFAULT_CONFIGS` — the paper pipeline, its ablations and the
 end-to-end baselines — under ``protocol=cv`` (5 folds × 3 repeats) on the default twin, as one Hydra
 multirun (joblib launcher, 2 processes) into the MLflow experiment ``results``: the same command a
-user can type (printed). Finished runs of an identical earlier sweep are reused. :func:`write_results`
-then reads only the store (the newest sweep of the experiment) and writes ``docs/results.md`` with the
-leaderboard, the paired comparisons with the paper pipeline, the figures (``docs/results/``) and the
-time the sweep took, and replaces the headline table of ``README.md`` between its
-``<!-- results:headline -->`` markers. Every number on the page comes from the store.
+user can type (printed). Finished runs of an identical earlier sweep are reused.
+:func:`copacc.report.results.write_results` then reads only the store.
 
 Examples
 --------
@@ -17,21 +14,11 @@ Examples
 
 from __future__ import annotations
 
-import datetime as _dt
-import logging
-import shutil
-import subprocess
-import sys
-import time
 from collections.abc import Sequence
-from pathlib import Path
 
-import pandas as pd
+from copacc.run.multirun import cv_multirun_command, run_multirun
 
-__all__ = ["DEFAULT_CONFIGS", "HEADLINE_METRICS", "sweep_command", "run_default_sweep", "write_results",
-           "replace_block"]
-
-_log = logging.getLogger("copacc.results")
+__all__ = ["DEFAULT_CONFIGS", "EXPERIMENT", "sweep_command", "run_default_sweep"]
 
 #: the default leaderboard: experiment files (conf/experiment/), the reference first
 DEFAULT_CONFIGS: tuple[str, ...] = (
@@ -39,220 +26,17 @@ DEFAULT_CONFIGS: tuple[str, ...] = (
     "ablation/predicted_train_labels", "ablation/fixed_k3", "ablation/bic",
     "baseline/mean", "baseline/ridge", "baseline/knn", "baseline/gpr", "baseline/gmr", "baseline/mlp",
 )
-#: the metrics of the results page (the first one orders the table)
-HEADLINE_METRICS: tuple[str, ...] = ("test/override/mse", "test/override/peak_accel_err", "test/override/corr",
-                                     "test/override/dtw", "test/all/mse", "test/all/peak_accel_err")
 EXPERIMENT = "results"
-_START, _END = "<!-- results:headline -->", "<!-- /results:headline -->"
 
 
 def sweep_command(configs: Sequence[str] = DEFAULT_CONFIGS, seeds: str = "0", n_jobs: int = 2,
                   extra: Sequence[str] = ()) -> list[str]:
     """The Hydra multirun of the default leaderboard."""
-    return [sys.executable, "-m", "copacc.cli.train", "--multirun", f"experiment={','.join(configs)}",
-            "protocol=cv", f"seed={seeds}", f"experiment_name={EXPERIMENT}", "progress=false",
-            "hydra/launcher=joblib", f"hydra.launcher.n_jobs={n_jobs}", *extra]
+    return cv_multirun_command(configs, seeds, n_jobs, EXPERIMENT, extra)
 
 
 def run_default_sweep(configs: Sequence[str] = DEFAULT_CONFIGS, seeds: str = "0", n_jobs: int = 2,
                       extra: Sequence[str] = ()) -> float:
     """Run the default leaderboard sweep; returns its wall time in seconds (a failed job is reported on
     the results page, not raised)."""
-    cmd = sweep_command(configs, seeds, n_jobs, extra)
-    _log.info("running: %s", " ".join(cmd[1:]).replace(sys.executable, "python"))
-    t = time.perf_counter()
-    r = subprocess.run(cmd, check=False)
-    if r.returncode:
-        _log.warning("the sweep exited with status %d (failed jobs are listed on the results page)", r.returncode)
-    return time.perf_counter() - t
-
-
-def replace_block(text: str, block: str, start: str = _START, end: str = _END) -> str:
-    """``text`` with what lies between the ``start`` and ``end`` markers replaced by ``block``.
-
-    Examples
-    --------
-    >>> replace_block("a <!-- x --> old <!-- /x --> b", "new", "<!-- x -->", "<!-- /x -->")
-    'a <!-- x -->\\nnew\\n<!-- /x --> b'
-    """
-    i, j = text.find(start), text.find(end)
-    if i < 0 or j < i:
-        raise ValueError(f"markers {start!r} ... {end!r} not found")
-    return text[: i + len(start)] + "\n" + block.strip("\n") + "\n" + text[j:]
-
-
-def _verdicts(board, metrics: Sequence[str]) -> list[str]:
-    """One sentence per configuration and headline metric: where the reference wins, loses or ties."""
-    lines = []
-    t = board.table.set_index("label")
-    ref = board.reference
-    for m in metrics[:2]:
-        if f"{m} p_holm" not in t:
-            continue
-        better = "lower" if "corr" not in m else "higher"
-        for lab, r in t.iterrows():
-            if lab == ref or pd.isna(r.get(f"{m} p_holm")):
-                continue
-            d, p = r[f"{m} diff"], r[f"{m} p_holm"]
-            worse_than_ref = (d > 0) if better == "lower" else (d < 0)
-            if p < 0.05:
-                word = f"{ref} is better" if worse_than_ref else f"{lab} is better"
-            else:
-                word = "no significant difference"
-            lines.append(f"- {m}: **{lab}** vs {ref}: Δ = {d:+.3g} [{r[f'{m} diff low']:+.3g}, "
-                         f"{r[f'{m} diff high']:+.3g}], Holm-corrected p = {p:.2g} → {word}")
-    return lines
-
-
-def _summary(board, metric: str) -> str:
-    """One sentence: which configurations the reference beats, loses to and ties with on ``metric``."""
-    t = board.table.set_index("label")
-    ref = board.reference
-    if f"{metric} p_holm" not in t or ref not in t.index:
-        return ""
-    lower = "corr" not in metric
-    won, lost, tied = [], [], []
-    for lab, r in t.iterrows():
-        if lab == ref or pd.isna(r.get(f"{metric} p_holm")):
-            continue
-        d, p = r[f"{metric} diff"], r[f"{metric} p_holm"]
-        item = f"{lab} ({d:+.3g}, p = {p:.2g})"
-        if p >= 0.05:
-            tied.append(item)
-        elif (d > 0) == lower:
-            won.append(item)
-        else:
-            lost.append(item)
-    est = t.loc[ref]
-    head = (f"**{metric}**: {ref} {est[metric]:.4g} [{est[f'{metric} low']:.3g}, {est[f'{metric} high']:.3g}], "
-            f"rank {est[f'{metric} rank']:g} of {len(t)}")
-    parts = [f"significantly better than {', '.join(won)}" if won else "significantly better than none",
-             f"significantly worse than {', '.join(lost)}" if lost else "significantly worse than none",
-             f"not significantly different from {', '.join(tied)}" if tied else ""]
-    return head + " — " + "; ".join(x for x in parts if x) + " (Δ = other − paper, Holm-corrected p)."
-
-
-def write_results(docs: Path = Path("docs"), readme: Path | None = Path("README.md"), experiment: str = EXPERIMENT,
-                  metrics: Sequence[str] = HEADLINE_METRICS) -> Path:
-    """Write ``docs/results.md`` (and the README headline) from the newest sweep of ``experiment``."""
-    from copacc import tracking
-    from copacc.evaluate.leaderboard import to_markdown
-    from copacc.run.identity import code_digest
-    from copacc.run.leaderboard import make_board, select_runs, write_board
-    sel = select_runs(experiment, "latest")
-    try:
-        board = make_board(sel, list(metrics), reference="paper")
-    except ValueError as err:       # the paper pipeline did not finish: compare with the best, and say so
-        if "reference" not in str(err):
-            raise
-        board = make_board(sel, list(metrics))
-        board.notes.append(f"the paper pipeline has no finished run ({err}); Δ is against {board.reference}")
-    figdir = docs / "results"
-    if figdir.exists():
-        shutil.rmtree(figdir)
-    files = write_board(board, sel, figdir, title=f"copacc results ({experiment})")
-    runs = tracking.runs_frame(experiment)
-    parent = runs[runs["run_id"] == sel.parent_run_id].iloc[0]
-    elapsed = (parent["end_time"] - parent["start_time"]).total_seconds()     # the sweep, start to summary
-    jobs_csv = tracking.download_artifact(sel.parent_run_id, "tables/jobs.csv", figdir / "_tmp")
-    jobs = pd.read_csv(jobs_csv)
-    shutil.rmtree(figdir / "_tmp")
-    jobs.drop(columns=["overrides", "error"]).to_csv(figdir / "jobs.csv", index=False)
-    strata = sel.finished["stratum"].nunique()
-    versions = {d: _version(d) for d in ("numpy", "scikit-learn", "torch", "mlflow")}
-    n_cfg, n_rep = len(board.table), int(sel.finished.get("params.protocol.n_repeats", pd.Series([0])).iloc[0])
-    n_folds = int(sel.finished.get("params.protocol.n_folds", pd.Series([0])).iloc[0])
-    figs = [p for p in files if p.suffix == ".png"]
-    lines = [
-        "# Results on the default twin",
-        "",
-        f"Generated by `make results` on {_dt.date.today().isoformat()} from the MLflow store (experiment "
-        f"`{experiment}`, sweep `{sel.parent_run_id}`, code digest `{code_digest()}`; "
-        + ", ".join(f"{k} {v}" for k, v in versions.items()) + "). Do not edit: rerun `make results`.",
-        "",
-        f"**Protocol** `cv`: repeated stratified {n_folds}-fold cross-validation × {n_rep} repeats over the "
-        f"training-mode events (manual and override), every event tested once per repeat; {strata} data set(s) "
-        "(twin seeds). **Numbers**: the estimate with its 95 % percentile bootstrap interval over events "
-        "(stratified by data set, 2000 resamples) and the rank (1 = best). **Δ**: the paired difference with "
-        "the paper pipeline (`paper`) on the same events, two-sided Wilcoxon signed-rank test, Holm-corrected "
-        "over the configurations compared.",
-        "",
-        to_markdown(board),
-        "",
-        *(f"- note: {n}" for n in board.notes),
-        *(f"- not finished: {r.label} ({r.status}) {r.error}" for r in sel.not_finished.itertuples()),
-        "",
-        "## Where the paper pipeline wins and loses",
-        "",
-        *(f"- {_summary(board, m)}" for m in metrics if _summary(board, m)),
-        "",
-        "Every paired comparison of the first two metrics:",
-        "",
-        *_verdicts(board, metrics),
-        "",
-        "## Figures",
-        "",
-        *(f"![{p.stem}](results/figures/{p.name})" for p in figs),
-        "",
-        "## Speed",
-        "",
-        f"{len(jobs)} configurations ({n_cfg} finished) × {n_folds} folds × {n_rep} repeats (plus one refit each) "
-        f"on this 2-core machine, joblib launcher with 2 processes: **{elapsed:.0f} s** wall time for the sweep, "
-        f"{_cache_state(sel.finished)}; {_dominant(jobs, sel.finished)}"
-        + (" (with reused runs the sweep trains only what is new)" if (jobs["status"] == "REUSED").any() else "")
-        + ". Per job (seconds, from the sweep's jobs table):",
-        "",
-        *_speed_table(jobs, sel.finished),
-        "",
-        "Reproduce the timing from scratch (a new store, nothing reused): `python benchmarks/bench_results.py`.",
-        "",
-    ]
-    out = docs / "results.md"
-    out.write_text("\n".join(lines))
-    if readme is not None and readme.is_file():
-        headline = to_markdown(board, list(metrics[:3]))
-        summary = "\n".join(f"- {_summary(board, m)}" for m in metrics[:2] if _summary(board, m))
-        block = (headline + "\n\n" + summary + "\n\n(protocol cv, default twin; generated by `make results`, "
-                 "details in [docs/results.md](docs/results.md))")
-        readme.write_text(replace_block(readme.read_text(), block))
-    return out
-
-
-def _cache_state(finished: pd.DataFrame) -> str:
-    """Whether the sweep simulated its data (cold cache) or found them cached, from the runs' data time."""
-    t = finished.get("metrics.time/data_s", pd.Series(dtype=float)).max()
-    return "the twin simulated in the sweep (cold cache)" if t > 5 else "the data from the cache"
-
-
-def _dominant(jobs: pd.DataFrame, finished: pd.DataFrame) -> str:
-    """What dominates the sweep's time, in words."""
-    total = float(jobs["seconds"].sum())
-    top = jobs.sort_values("seconds", ascending=False).head(5)
-    fp = finished.get("metrics.time/fit_predict_s", pd.Series(dtype=float)).sum()
-    return (f"the five slowest jobs ({', '.join(lab.split(' · ')[0] for lab in top['label'])}) take "
-            f"{top['seconds'].sum() / total:.0%} of the {total:.0f} job-seconds, and fitting and predicting the "
-            f"splits {fp / total:.0%} of all of them")
-
-
-def _speed_table(jobs: pd.DataFrame, finished: pd.DataFrame) -> list[str]:
-    """Per job: status, wall seconds, and where a trained run's time went (its ``time/`` metrics)."""
-    parts = ["data", "fit_predict", "refit", "logging"]
-    head = "| configuration | status | job (s) | " + " | ".join(f"{p} (s)" for p in parts) + " |"
-    out = [head, "|" + "---|" * (3 + len(parts))]
-    by_run = finished.set_index("run_id")
-    for r in jobs.sort_values("job_num").itertuples():
-        cells = []
-        for p in parts:
-            key = f"metrics.time/{p}_s"
-            v = by_run.loc[r.run_id, key] if r.status == "FINISHED" and r.run_id in by_run.index and key in by_run else None
-            cells.append("" if v is None or pd.isna(v) else f"{v:.1f}")
-        out.append(f"| {r.label.split(' · ')[0]} | {r.status} | {r.seconds:.0f} | " + " | ".join(cells) + " |")
-    return out
-
-
-def _version(dist: str) -> str:
-    from importlib.metadata import version
-    try:
-        return version(dist)
-    except Exception:  # noqa: BLE001
-        return "?"
+    return run_multirun(sweep_command(configs, seeds, n_jobs, extra))

@@ -36,7 +36,7 @@ def test_the_page_is_written_from_the_store_and_equals_the_runs(crossover, monke
     tmp, readme = crossover
     monkeypatch.setenv("COPACC_MLRUNS", str(tmp / "mlruns"))
     from copacc import tracking
-    from copacc.run.crossover import write_crossover
+    from copacc.report.crossover import write_crossover
     page = write_crossover(tmp / "docs", readme, hybrids=(HYB,), regressors=(REG,))
     text = page.read_text()
     assert "![crossover](crossover/crossover.png)" in text and "4 jobs, 0 not finished" in text

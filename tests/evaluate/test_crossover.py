@@ -6,7 +6,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from copacc.run.crossover import level_of, summarise, verdicts, wasserstein_interval
+from copacc.report.crossover import verdicts
+from copacc.run.crossover import level_of, summarise, wasserstein_interval
 
 
 def _events(n: int = 60, seed: int = 0) -> pd.DataFrame:

@@ -9,7 +9,7 @@ import pytest
 
 from copacc.evaluate.leaderboard import build_board
 from copacc.evaluate.scoring import RELIABILITY_LEVELS, coverage_name
-from copacc.run.calibration import _END, _START, calibration_error, plot_reliability, reliability_frame, verdict
+from copacc.report.calibration import _END, _START, calibration_error, plot_reliability, reliability_frame, verdict
 from tests.conftest import ROOT
 
 

@@ -176,8 +176,8 @@ def test_a_crashed_job_on_the_dask_engine_recomputes_only_the_missing_drivers(ca
 def test_the_page_and_the_readme_block_are_written_from_the_run(cache, tmp_path, monkeypatch):
     """Every figure of docs/fleet.md and the README block is the run's: the curve's rows, the
     break-even, the comparison (recomputed here from the run's per-driver table), the run id."""
+    from copacc.report.fleet import FLEET_COMMAND, ci, comparison_table, write_fleet_page
     from copacc.run.fleet import run_fleet
-    from copacc.run.fleet_page import FLEET_COMMAND, ci, comparison_table, write_fleet_page
     monkeypatch.setenv("COPACC_MLRUNS", str(tmp_path / "mlruns"))
     monkeypatch.delenv("MLFLOW_TRACKING_URI", raising=False)
     docs, readme = tmp_path / "docs", tmp_path / "README.md"

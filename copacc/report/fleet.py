@@ -23,10 +23,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from copacc.report.blocks import headline_markers
+
 __all__ = ["write_fleet_page", "ci", "comparison_table", "FLEET_COMMAND"]
 
 _log = logging.getLogger("copacc.fleet")
-_START, _END = "<!-- fleet:headline -->", "<!-- /fleet:headline -->"
+_START, _END = headline_markers("fleet")
 #: the command `make fleet` runs (the README cites it)
 FLEET_COMMAND = "python -m copacc.cli.fleet experiment=fleet"
 
@@ -82,7 +84,7 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
     """Write ``docs/fleet.md``, ``docs/fleet/`` (figure, tables) and the README block from a fleet run."""
     from copacc import tracking
     from copacc.evaluate.metrics import PROFILE_METRICS
-    from copacc.run.results import replace_block
+    from copacc.report.blocks import replace_block
 
     runs = tracking.runs_frame(experiment)
     run = runs[runs["run_id"] == run_id].iloc[0] if run_id else _latest(experiment)

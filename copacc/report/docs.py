@@ -13,7 +13,7 @@ verdicts exactly, floats within the block's tolerance, never a CPU-dependent fin
 that drifted from what the code prints is a failing test on any machine; a last bit that another
 CPU computes differently is not.
 Blocks named ``bench-*`` hold timings: the benchmark script named in the block writes them
-(:func:`write_block`), ``make docs`` leaves them alone and the tests only check that they name their
+(:func:`copacc.report.blocks.write_block`), ``make docs`` leaves them alone and the tests only check that they name their
 command (a test never times anything). ``docs/results.md`` and the README's results table are written
 by ``make results`` from the store.
 
@@ -28,7 +28,6 @@ Examples
 from __future__ import annotations
 
 import json
-import re
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from copacc.report.blocks import blocks, fill, markdown_table, write_block
 from copacc.reproducibility import DATA_ATOL, DATA_RTOL, METRIC_ATOL, METRIC_RTOL, compare_records
 
 __all__ = ["GENERATORS", "Generator", "RECORDS_DIR", "blocks", "fill", "compute", "generate", "render",
@@ -45,17 +45,6 @@ __all__ = ["GENERATORS", "Generator", "RECORDS_DIR", "blocks", "fill", "compute"
 
 #: where ``make docs`` stores the records of the data blocks, relative to the checkout
 RECORDS_DIR = Path("docs") / "generated"
-
-_BLOCK = re.compile(r"<!-- gen:([a-z0-9_-]+) -->\n(.*?)\n?<!-- /gen:\1 -->", re.S)
-
-
-def markdown_table(df: pd.DataFrame, index: bool = True, floatfmt: str = "{:.3g}") -> str:
-    """A DataFrame as a Markdown table (floats by ``floatfmt``)."""
-    d = df.reset_index() if index else df
-    fmt = lambda v: floatfmt.format(v) if isinstance(v, (float, np.floating)) else str(v)
-    lines = ["| " + " | ".join(map(str, d.columns)) + " |", "|" + "---|" * len(d.columns)]
-    lines += ["| " + " | ".join(fmt(v) for v in row) + " |" for row in d.itertuples(index=False)]
-    return "\n".join(lines)
 
 
 def frame_record(df: pd.DataFrame) -> dict[str, Any]:
@@ -252,28 +241,6 @@ def record_differences(name: str, stored: Mapping[str, Any], computed: Mapping[s
     :mod:`copacc.reproducibility`)."""
     g = GENERATORS[name]
     return compare_records(stored, computed, rtol=g.rtol, atol=g.atol, path=name)
-
-
-def blocks(text: str) -> dict[str, str]:
-    """The generated blocks of a page: name -> content."""
-    return {m.group(1): m.group(2) for m in _BLOCK.finditer(text)}
-
-
-def fill(text: str, contents: Mapping[str, str]) -> str:
-    """``text`` with the blocks named in ``contents`` replaced."""
-    def sub(m: re.Match) -> str:
-        name = m.group(1)
-        body = contents.get(name, m.group(2))
-        return f"<!-- gen:{name} -->\n{body.strip(chr(10))}\n<!-- /gen:{name} -->"
-    return _BLOCK.sub(sub, text)
-
-
-def write_block(page: Path, name: str, body: str) -> None:
-    """Replace the block ``name`` of ``page`` (a benchmark writing its table); the block must exist."""
-    text = Path(page).read_text()
-    if name not in blocks(text):
-        raise ValueError(f"{page}: no block <!-- gen:{name} --> ... <!-- /gen:{name} -->")
-    Path(page).write_text(fill(text, {name: body}))
 
 
 def compute(names: set[str], ds: Any, es: Any) -> dict[str, dict[str, Any]]:
