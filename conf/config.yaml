@@ -12,6 +12,7 @@ defaults:
   - fleet: default         # the fleet job (copacc.cli.fleet)
   - engine: local          # where independent tasks run: a local Dask cluster, or engine.address=tcp://host:8786
   - _self_
+  - debug: null            # small settings for a smoke run: debug=tiny (2 events per trip), debug=small (every model fits)
   - experiment: null
   - hparams_search: null   # an Optuna search space (copacc.cli.search); conf/hparams_search/
 

@@ -16,13 +16,11 @@ import numpy as np
 import pandas as pd
 
 # --- twin configurations for app tests (Hydra overrides) -----------------------------------------
-#: the smallest twin: 2 events per trip
-SMALL = ["twin.trips.trip1.n_events=2", "twin.trips.trip2.n_events=2", "twin.trips.trip3.n_events=2",
-         "twin.logger.formats=[parquet]", "n_jobs=1", "progress=false"]
+#: the smallest twin: 2 events per trip (conf/debug/tiny.yaml, what a user types for a smoke run)
+SMALL = ["debug=tiny"]
 
-#: a small twin that every model fits: 10 + 60 + 50 events, Parquet only
-MID = ["twin.trips.trip1.n_events=10", "twin.trips.trip2.n_events=60", "twin.trips.trip3.n_events=50",
-       "twin.logger.formats=[parquet]", "n_jobs=1", "progress=false", "model.decoder.max_epochs=60"]
+#: a small twin that every model fits: 10 + 60 + 50 events (conf/debug/small.yaml), the CNN shortened
+MID = ["debug=small", "model.decoder.max_epochs=60"]
 
 #: MID without its model override, for sweeps over any model
 DATA = [o for o in MID if not o.startswith("model.")]      # the small twin, for any model

@@ -44,3 +44,22 @@ def test_task_groups_hold_exactly_the_settings_and_their_defaults(group: str) ->
     assert instantiate(cfg[group]) == cls()          # the file's values are the code's defaults
     keys = set(yaml.safe_load((ROOT / "conf" / group / "default.yaml").read_text())) - {"_target_", "_convert_"}
     assert keys == {f.name for f in dataclasses.fields(cls)}
+
+
+@pytest.mark.parametrize(("debug", "n"), [("tiny", (2, 2, 2)), ("small", (10, 60, 50))])
+def test_the_debug_settings_shrink_the_twin_and_keep_it_valid(debug: str, n: tuple[int, ...]) -> None:
+    """``debug=<name>`` (conf/debug/) composes with the default and the fleet experiment, shrinks the
+    twin's trips, writes Parquet only and runs in one quiet process; what it leaves alone stays the default."""
+    from copacc.data.twin.config import TwinConfig
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        base = compose(config_name="config")
+        for extra in ([], ["experiment=fleet"]):
+            cfg = compose(config_name="config", overrides=[*extra, f"debug={debug}"])
+            twin = instantiate(cfg.twin)
+            assert isinstance(twin, TwinConfig)
+            assert tuple(t.n_events for t in twin.trips.values()) == n
+            assert list(twin.logger.formats) == ["parquet"] and cfg.n_jobs == 1 and cfg.progress is False
+            assert cfg.seed == base.seed and cfg.protocol == base.protocol
+            if not extra:
+                assert cfg.model == base.model
+    assert twin.n_drivers == 100                   # the fleet experiment's own setting survives

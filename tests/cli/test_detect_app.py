@@ -18,7 +18,7 @@ from tests.helpers import SMALL
 @pytest.mark.slow  # simulates the twin and detects: the slow suite
 def test_detect_app_writes_annotations_and_scores(tmp_path: Path) -> None:
     env = {**os.environ, "COPACC_MLRUNS": str(tmp_path / "mlruns"), "COLUMNS": "160"}
-    small = [s.replace("n_events=2", "n_events=4") for s in SMALL]
+    small = [*SMALL, *(f"twin.trips.trip{i}.n_events=4" for i in (1, 2, 3))]
     r = subprocess.run([sys.executable, "-m", "copacc.cli.detect", f"cache_dir={tmp_path}/cache",
                         f"hydra.run.dir={tmp_path}/run", f"detect_out={tmp_path}/det", "n_figures=1", *small],
                        cwd=ROOT, capture_output=True, text=True, env=env, timeout=300)

@@ -30,9 +30,8 @@ from copacc.search.space import (
 )
 from tests.conftest import ROOT
 
-#: the small twin of tests/cli/test_train_app.py, one job, no progress bars
-SMALL = ["twin.trips.trip1.n_events=10", "twin.trips.trip2.n_events=60", "twin.trips.trip3.n_events=50",
-         "twin.logger.formats=[parquet]", "n_jobs=1", "progress=false"]
+#: the small twin of tests/cli/test_train_app.py (conf/debug/small.yaml), one job, no progress bars
+SMALL = ["debug=small"]
 
 TINY_RF = """\
 # @package _global_

@@ -50,8 +50,7 @@ def test_mlflow_run_holds_everything(train_run, monkeypatch) -> None:
     assert len(runs) == 1
     run = runs[0]
     # the run's name says its configuration (experiment, then the overrides) and seed
-    label = "paper · decoder.max_epochs=60 · twin.logger.formats=[parquet] · twin.trips.trip1.n_events=10 · " \
-            "twin.trips.trip2.n_events=60 · twin.trips.trip3.n_events=50"
+    label = "paper · debug=small · decoder.max_epochs=60"
     assert run.info.status == "FINISHED" and run.info.run_name == f"{label} · seed 0"
     p, m, tags = run.data.params, run.data.metrics, run.data.tags
     # params: what the numbers depend on (model, protocol, build, seed, data identity), not the simulator

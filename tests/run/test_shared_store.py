@@ -44,9 +44,8 @@ pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("shared-store")]
 
 ROOT = Path(__file__).resolve().parents[2]
 
-#: the small twin of tests/helpers.py (DATA): 10 + 60 + 50 events, Parquet logs, one process
-DATA = ["twin.trips.trip1.n_events=10", "twin.trips.trip2.n_events=60", "twin.trips.trip3.n_events=50",
-        "twin.logger.formats=[parquet]", "n_jobs=1", "progress=false"]
+#: the small twin of tests/helpers.py (DATA): 10 + 60 + 50 events, Parquet logs, one process (conf/debug/small.yaml)
+DATA = ["debug=small"]
 
 #: the environment variables that would point a child process at another store
 _STORE_VARS = ("MLFLOW_TRACKING_URI", "COPACC_POINTED_URI", "MLFLOW_REGISTRY_URI", "MLFLOW_EXPERIMENT_NAME",
