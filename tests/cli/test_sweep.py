@@ -88,8 +88,8 @@ def test_a_sweep_records_every_job_and_its_parent_says_what_failed(two_sweeps, m
     for c in ok:                                  # run names say the configuration and the seed
         label = c.data.tags["config_label"]
         assert c.info.run_name == f"{label} · seed 0"
-        assert label.split(" · ")[:3] in (["baseline/mean", "protocol.n_folds=3", "protocol.n_repeats=1"],
-                                          ["baseline/ridge", "protocol.n_folds=3", "protocol.n_repeats=1"])
+        assert label.split(" · ")[:4] in (["baseline/mean", "debug=small", "protocol.n_folds=3", "protocol.n_repeats=1"],
+                                          ["baseline/ridge", "debug=small", "protocol.n_folds=3", "protocol.n_repeats=1"])
     log = r.stdout + r.stderr
     assert "sweep of 4 job(s)" in log and "sweep: 4 of 4 job(s) — 2 trained, 0 reused, 2 failed" in log
     assert sum(f"/4] {s} " in log for s in ("FINISHED", "FAILED")) == 2 and log.count("/4] ") == 4
