@@ -19,10 +19,10 @@ by ``make results`` from the store.
 
 Examples
 --------
->>> blocks("a <!-- gen:x -->\\nold\\n<!-- /gen:x --> b")
-{'x': 'old'}
->>> fill("a <!-- gen:x -->\\nold\\n<!-- /gen:x --> b", {"x": "new"})
-'a <!-- gen:x -->\\nnew\\n<!-- /gen:x --> b'
+>>> record_path("twin-counts").as_posix()
+'docs/generated/twin-counts.json'
+>>> sorted(n for n, g in GENERATORS.items() if not g.data)[:1]
+['architecture-imports']
 """
 
 from __future__ import annotations

@@ -64,11 +64,6 @@ OVER_LIMIT: dict[str, str] = {
 }
 
 
-def _root() -> Path:
-    import copacc
-    return Path(copacc.__file__).resolve().parent
-
-
 def _docstring_lines(fn: ast.FunctionDef | ast.AsyncFunctionDef) -> int:
     """How many lines the docstring of ``fn`` takes (0 without one)."""
     first = fn.body[0] if fn.body else None
@@ -100,6 +95,7 @@ def sizes(root: Path | None = None) -> pd.DataFrame:
 
     Returns a frame of ``kind`` (``module`` / ``function``), ``name`` (the key of :data:`OVER_LIMIT`)
     and ``lines``, modules first, each kind by name."""
+    from copacc.run.architecture import _root
     root = _root() if root is None else Path(root)
     rows = []
     for p in sorted(root.rglob("*.py")):
