@@ -53,7 +53,7 @@ from copacc.run.data import build_twin_config
 out, which, drivers = Path(sys.argv[1]), sys.argv[2], int(sys.argv[3])
 if which == "fleet":
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = build_twin_config(compose(config_name="config", overrides=["experiment=fleet", f"twin.n_drivers={drivers}"]))
+        cfg = build_twin_config(compose(config_name="fleet", overrides=["experiment=fleet", f"twin.n_drivers={drivers}"]))
 else:
     cfg = TwinConfig()
 t = time.perf_counter()

@@ -30,7 +30,7 @@ def main() -> None:
     from copacc.run.data import get_eventset
     from copacc.run.validate import run_validation
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=["experiment_name=bench-personalise", "progress=false"])
+        cfg = compose("validate", overrides=["experiment_name=bench-personalise", "progress=false"])
     get_eventset(cfg, quiet=True)                 # warm the cache: not part of the budget
     t = time.perf_counter()
     v = run_validation(cfg, Path("outputs/bench-personalise"))

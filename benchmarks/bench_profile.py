@@ -114,7 +114,7 @@ def fleet_config(drivers: int) -> Any:
     from copacc.paths import CONF_DIR
     from copacc.run.data import build_twin_config
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        return build_twin_config(compose(config_name="config", overrides=["experiment=fleet",
+        return build_twin_config(compose(config_name="fleet", overrides=["experiment=fleet",
                                                                           f"twin.n_drivers={drivers}"]))
 
 

@@ -115,7 +115,7 @@ def main() -> None:
 
     torch.set_num_threads(1)
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose("config", overrides=["progress=false"])
+        cfg = compose("train", overrides=["progress=false"])
         es, _, _ = get_eventset(cfg, quiet=True)
         keep = np.isin(es.mode, list(cfg.protocol.train_modes))
         X, A, strata = es.contexts[keep], es.profiles[keep], es.mode[keep]
@@ -124,7 +124,7 @@ def main() -> None:
         Xb = np.tile(es.contexts, (int(np.ceil(args.batch / es.n)), 1))[: args.batch]
         rows, stages, verdict = [], [], ""
         for name in args.models:
-            mcfg = cfg.model if name == "hybrid" else compose("config", overrides=[f"model={name}"]).model
+            mcfg = cfg.model if name == "hybrid" else compose("train", overrides=[f"model={name}"]).model
             with threadpool_limits(limits=1):
                 model = instantiate(mcfg).fit(X[tr], A[tr])
                 try:

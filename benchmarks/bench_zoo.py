@@ -40,7 +40,7 @@ LIMIT_S = 60.0
 def _data():
     from copacc.run.data import get_eventset
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["progress=false"])
+        cfg = compose(config_name="train", overrides=["progress=false"])
     es, _, _ = get_eventset(cfg, quiet=True)
     es = es.subset(np.isin(es.mode, ["manual", "override"]))
     tr, te = next(StratifiedShuffleSplit(1, test_size=0.2, random_state=0).split(es.contexts, es.mode))
@@ -50,7 +50,7 @@ def _data():
 def _model(c) -> object:
     ov = [f"model={c.name}"] if c.slot == "predictor" else ["model=hybrid", f"model/{c.slot}={c.name}"]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=ov + ["seed=0"])
+        cfg = compose(config_name="train", overrides=ov + ["seed=0"])
     return instantiate(cfg.model)
 
 

@@ -1,12 +1,10 @@
-# Export a tracked training run's model to ONNX (copacc.cli.export; copacc.run.export.export_run).
+# Root config of copacc.cli.export: export a tracked training run's model to ONNX (copacc.run.export.export_run).
 # Its own primary config: an export needs nothing but the run, which records its data and model.
-run_id: null            # the training run (required): python -m copacc.cli.export run_id=<id>
-format: onnx            # the only format
-name: null              # the folder under out_dir (default: <config label>-<run id[:8]>)
-out_dir: models         # the project's zoo of exported models (git-ignored)
-tolerance_mps2: 1.0e-4  # largest |exported - Python| allowed over every event of the run's EventSet
-tracking_uri: null      # the store the run is in (null: $MLFLOW_TRACKING_URI, else ./mlruns)
-log: true               # also log the graph to the run (MLflow onnx model "onnx_model") and the card (export/)
+# Its keys (run_id, format, name, out_dir, tolerance_mps2, tracking_uri, log) are typed by copacc.app_configs
+# (schema_export): python -m copacc.cli.export --help lists them with their defaults.
+defaults:
+  - schema_export
+  - _self_
 
 hydra:
   job:
@@ -16,3 +14,8 @@ hydra:
       _target_: copacc.cli.callbacks.TrackingUriCallback
   run:
     dir: outputs/export/${now:%Y-%m-%d}/${now:%H-%M-%S}
+  help:
+    template: |-
+      ${copacc.help:export}
+
+      --cfg job prints the composed config, --hydra-help Hydra's own options.

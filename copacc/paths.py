@@ -15,7 +15,7 @@ In the checkout, run from its top folder, ``./conf`` and :data:`CONF_DIR` are th
 
 Examples
 --------
->>> (CONF_DIR / "config.yaml").is_file()
+>>> (CONF_DIR / "train.yaml").is_file()
 True
 >>> HYDRA_CONFIG_PATH
 'pkg://copacc.conf'

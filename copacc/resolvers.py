@@ -1,4 +1,7 @@
-"""OmegaConf resolvers of copacc's configs, registered on ``import copacc``.
+"""OmegaConf resolvers of copacc's configs, and the commands' typed schemas, registered on ``import copacc``.
+
+``${copacc.help:<command>}`` — :func:`command_help`: the ``--help`` of a command, from its schema in
+:mod:`copacc.app_configs` (which :func:`register_resolvers` stores in Hydra's ConfigStore).
 
 ``${copacc.sweep_id:}`` — :func:`process_sweep_id`: one :func:`new_sweep_id` per process, the
 identity of a multirun sweep (:mod:`copacc.run.sweep`). Every config composed in the process sees the
@@ -19,7 +22,7 @@ from __future__ import annotations
 import os
 import secrets
 
-__all__ = ["new_sweep_id", "process_sweep_id", "register_resolvers"]
+__all__ = ["new_sweep_id", "process_sweep_id", "command_help", "register_resolvers"]
 
 _PROCESS_SWEEP_ID: list[str] = []
 
@@ -36,8 +39,21 @@ def process_sweep_id() -> str:
     return _PROCESS_SWEEP_ID[0]
 
 
+def command_help(command: str) -> str:
+    """A command's ``--help`` text, written from its typed schema (:func:`copacc.app_configs.help_text`);
+    ``$`` doubled, as Hydra's help template (a :class:`string.Template`) wants."""
+    from copacc.app_configs import help_text
+    return help_text(str(command)).replace("$", "$$")
+
+
 def register_resolvers() -> None:
-    """Register ``${copacc.sweep_id:}`` with OmegaConf (idempotent)."""
+    """Register ``${copacc.sweep_id:}`` and ``${copacc.help:<command>}`` with OmegaConf, and the commands'
+    typed schemas with Hydra's ConfigStore (idempotent)."""
     from omegaconf import OmegaConf
+
+    from copacc.app_configs import register_schemas
     if not OmegaConf.has_resolver("copacc.sweep_id"):
         OmegaConf.register_new_resolver("copacc.sweep_id", process_sweep_id, use_cache=True)
+    if not OmegaConf.has_resolver("copacc.help"):
+        OmegaConf.register_new_resolver("copacc.help", command_help)
+    register_schemas()

@@ -15,7 +15,7 @@ from tests.conftest import ROOT
 
 def test_build_group_instantiates_to_the_defaults() -> None:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config")
+        cfg = compose(config_name="eventset")
     b = instantiate(cfg.build)
     assert isinstance(b, BuildConfig)
     assert b == BuildConfig()
@@ -40,7 +40,7 @@ def test_task_groups_hold_exactly_the_settings_and_their_defaults(group: str) ->
     from copacc.evaluate.counterfactual import ValidationConfig
     cls = {"validate": ValidationConfig, "closed_loop": ClosedLoopConfig}[group]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config")
+        cfg = compose(config_name=group)
     assert instantiate(cfg[group]) == cls()          # the file's values are the code's defaults
     keys = set(yaml.safe_load((ROOT / "conf" / group / "default.yaml").read_text())) - {"_target_", "_convert_"}
     assert keys == {f.name for f in dataclasses.fields(cls)}
@@ -52,9 +52,9 @@ def test_the_debug_settings_shrink_the_twin_and_keep_it_valid(debug: str, n: tup
     twin's trips, writes Parquet only and runs in one quiet process; what it leaves alone stays the default."""
     from copacc.data.twin.config import TwinConfig
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        base = compose(config_name="config")
+        base = compose(config_name="train")
         for extra in ([], ["experiment=fleet"]):
-            cfg = compose(config_name="config", overrides=[*extra, f"debug={debug}"])
+            cfg = compose(config_name="train", overrides=[*extra, f"debug={debug}"])
             twin = instantiate(cfg.twin)
             assert isinstance(twin, TwinConfig)
             assert tuple(t.n_events for t in twin.trips.values()) == n

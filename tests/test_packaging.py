@@ -75,7 +75,7 @@ def test_the_wheel_installed_in_a_fresh_venv_runs_outside_the_checkout(tmp_path:
     env["COLUMNS"] = "160"
     site = Path(_run([str(py), "-c", "import copacc, pathlib; print(pathlib.Path(copacc.__file__).parent)"],
                      cwd=work, env=env).stdout.strip())
-    assert site.is_relative_to(venv) and (site / "conf" / "config.yaml").is_file()
+    assert site.is_relative_to(venv) and (site / "conf" / "train.yaml").is_file()
     before = _files(site)
 
     helped = _run([str(venv / "bin" / "copacc-train"), "--help"], cwd=work, env=env).stdout

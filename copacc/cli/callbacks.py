@@ -1,6 +1,6 @@
 """Hydra callback: one MLflow parent run per multirun sweep, every job a child run under it.
 
-Configured in ``conf/config.yaml`` (``hydra.callbacks.mlflow_sweep``) and active only for the apps
+Configured in ``conf/common/hydra.yaml`` (``hydra.callbacks.mlflow_sweep``) and active only for the apps
 named in ``apps`` (the training app). At the start of a sweep it claims the sweep folder
 (:func:`copacc.run.sweep.claim_sweep_dir`: refused if another running sweep holds it), creates the
 parent run in the sweep's experiment (the root ``experiment_name``; jobs whose experiment files name

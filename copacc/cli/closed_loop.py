@@ -47,7 +47,7 @@ def _report(out: object) -> None:
               + ", ".join(f"{k} {v:.1f}" for k, v in out.timings.items()) + ")")
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="closed_loop")
 def main(cfg: DictConfig) -> float:
     """Entry point (``copacc-closed-loop`` / ``python -m copacc.cli.closed_loop``)."""
     from copacc.run.closed_loop import run_closed_loop

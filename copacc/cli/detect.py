@@ -47,13 +47,13 @@ __all__ = ["main"]
 _log = logging.getLogger("copacc.detect")
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="detect")
 def main(cfg: DictConfig) -> None:
     """Entry point (``copacc-detect`` / ``python -m copacc.cli.detect``)."""
-    from copacc.run.checks import check_root_config
+    from copacc.app_configs import check_config
     from copacc.run.detect import run_detection
     try:
-        check_root_config(cfg)
+        check_config(cfg)
         run_detection(cfg, Path(HydraConfig.get().runtime.output_dir))
     except ValueError as err:
         _log.error("%s", err)

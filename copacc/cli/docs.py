@@ -66,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     texts = {p: p.read_text() for p in pages() if p.is_file()}
     names = {n for t in texts.values() for n in blocks(t) if not n.startswith("bench-")}
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["progress=false"])
+        cfg = compose(config_name="train", overrides=["progress=false"])
     es, ds, _ = get_eventset(cfg, quiet=True)
     records, drift = _records(compute(names, ds, es), args.check)
     new = {n: render(n, rec) for n, rec in records.items()}

@@ -28,13 +28,13 @@ __all__ = ["main"]
 _log = logging.getLogger("copacc.eventset")
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="eventset")
 def main(cfg: DictConfig) -> int:
     """Entry point (``copacc-eventset`` / ``python -m copacc.cli.eventset``)."""
-    from copacc.run.checks import check_root_config
+    from copacc.app_configs import check_config
     from copacc.run.eventset import run_eventset
     with exit_on_bad_input(_log):
-        check_root_config(cfg)
+        check_config(cfg)
         return run_eventset(cfg, Path(HydraConfig.get().runtime.output_dir))
 
 

@@ -48,7 +48,7 @@ def _report(out: object, metric: str) -> None:
               f"{len(out.skipped)} skipped; MLflow run {out.run_id}; {out.seconds:.0f} s")
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="fleet")
 def main(cfg: DictConfig) -> float:
     """Entry point (``copacc-fleet`` / ``python -m copacc.cli.fleet``)."""
     from copacc.run.fleet import run_fleet

@@ -73,7 +73,7 @@ def _report(out: object) -> None:
     con.print(f"wrote {', '.join(files)} to {out.out}" + (f"; MLflow run {out.run_id}" if out.run_id else ""))
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="predict")
 def _app(cfg: DictConfig) -> float:
     from copacc.run.predict import run_prediction
     with exit_on_bad_input(_log):

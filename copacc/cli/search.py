@@ -35,7 +35,7 @@ __all__ = ["main", "run_search"]
 _log = logging.getLogger("copacc.search")
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="search")
 def main(cfg: DictConfig) -> float:
     """Entry point (``python -m copacc.cli.search hparams_search=<name> [overrides]``)."""
     try:

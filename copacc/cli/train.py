@@ -94,7 +94,7 @@ def _identity() -> tuple[str, dict[str, str]]:
     return config_label(choices, list(hc.overrides.task)), tags
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="train")
 def main(cfg: DictConfig) -> float:
     """Entry point (``copacc-train`` / ``python -m copacc.cli.train``).
 

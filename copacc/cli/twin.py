@@ -32,13 +32,13 @@ __all__ = ["main"]
 _log = logging.getLogger("copacc.twin")
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="twin")
 def main(cfg: DictConfig) -> int:
     """Entry point (``copacc-twin`` / ``python -m copacc.cli.twin``)."""
-    from copacc.run.checks import ConfigError, check_root_config
+    from copacc.app_configs import ConfigError, check_config
     from copacc.run.twin import run_twin
     try:
-        check_root_config(cfg)
+        check_config(cfg)
         return run_twin(cfg, Path(HydraConfig.get().runtime.output_dir))
     except TwinConfigError as err:
         _log.error("invalid twin configuration: %s", err)

@@ -68,7 +68,7 @@ def _report(out: object, label: str) -> None:
     con.print(f"MLflow run {out.run_id}; {out.seconds:.1f} s")
 
 
-@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="config")
+@hydra.main(version_base="1.3", config_path=HYDRA_CONFIG_PATH, config_name="validate")
 def main(cfg: DictConfig) -> float:
     """Entry point (``copacc-validate`` / ``python -m copacc.cli.validate``)."""
     from copacc.run.models import model_label

@@ -138,7 +138,7 @@ def _paper_run(ds: Any, es: Any) -> dict[str, Any]:
     from copacc.paths import CONF_DIR
     from copacc.run.data import truth_intents
     with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=paper"])
+        cfg = compose(config_name="train", overrides=["experiment=paper"])
     m = run_protocol(es, instantiate(cfg.model), instantiate(cfg.protocol), seed=0,
                      truth_intent=truth_intents(ds, es)).metrics
     m["mse_ratio"] = m["test/override/mse"] / m["hybrid/test/override/centroid_mse"]

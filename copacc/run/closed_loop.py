@@ -156,13 +156,13 @@ def run_closed_loop(cfg: DictConfig, run_dir: Path | None = None) -> ClosedLoopO
     """Cross-fit the predictors, simulate every controller, check the known answer, log (module docstring)."""
     from hydra.utils import instantiate
 
+    from copacc.app_configs import check_config
     from copacc.data.twin.dataset import chosen_episodes
     from copacc.evaluate.closed_loop import episode_metrics
-    from copacc.run.checks import check_root_config
     from copacc.run.data import build_twin_config, get_eventset
     from copacc.run.models import model_label
 
-    check_root_config(cfg)
+    check_config(cfg)
     if cfg.get("logs") or cfg.get("eventset"):
         raise ValueError("closed_loop needs the digital twin (it re-simulates a trip): config keys 'logs' / "
                          "'eventset' must be null")

@@ -62,13 +62,13 @@ def get_eventset(cfg: DictConfig, quiet: bool = False, engine: Any = None) -> tu
     """The EventSet of the configured data (twin by default; cached), the twin data set (or None) and
     the EventSet folder. With an entered :class:`copacc.engine.Engine`, the twin's simulation and the
     EventSet build run their groups of drivers and their trips on it."""
+    from copacc.app_configs import check_config
     from copacc.data.build import build_eventset
     from copacc.data.eventset import EventSet
     from copacc.data.ingest.channel_map import load_channel_map
     from copacc.data.twin.dataset import cached_dataset
-    from copacc.run.checks import check_root_config
 
-    check_root_config(cfg)
+    check_config(cfg)
     if cfg.get("eventset"):
         if cfg.logs is not None:
             raise ValueError("config keys 'eventset' and 'logs' both set: give a prebuilt EventSet or logs to build "

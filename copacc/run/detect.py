@@ -44,6 +44,8 @@ from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 
+from copacc.app_configs import DETECT_IGNORE  # the key's default lives with its schema
+
 __all__ = ["DEFAULT_IGNORE", "LOG_SUFFIXES", "DetectionError", "FolderDetection", "detect_folder", "detect_logs",
            "run_detection"]
 
@@ -52,8 +54,7 @@ _log = logging.getLogger("copacc.detect")
 #: Log formats, in order of preference when a trip has several.
 LOG_SUFFIXES: tuple[str, ...] = (".parquet", ".mf4", ".csv", ".log")
 #: File-name patterns in a logs folder that are never logs (root config key ``detect_ignore``).
-DEFAULT_IGNORE: tuple[str, ...] = ("annotations.csv", "trips.csv", "lane_changes.csv", "detect_skipped.csv",
-                                   "*.tmp", ".*")
+DEFAULT_IGNORE: tuple[str, ...] = DETECT_IGNORE
 #: Columns of ``detect_skipped.csv``.
 SKIPPED_COLUMNS: tuple[str, ...] = ("trip", "file", "reason")
 

@@ -31,9 +31,9 @@ def model_config(name: str, seed: int) -> DictConfig:
     overrides = [f"model={name}", f"seed={int(seed)}"]
     try:
         if GlobalHydra.instance().is_initialized():
-            return compose("config", overrides=overrides).model
+            return compose("train", overrides=overrides).model
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            return compose("config", overrides=overrides).model
+            return compose("train", overrides=overrides).model
     except HydraException as err:   # MissingConfigException and friends
         raise ValueError(f"model {name!r}: no such model config (conf/model/{name}.yaml): {err}") from None
 

@@ -34,7 +34,7 @@ def run_seeds(seeds: Sequence[int], overrides: Sequence[str] = ()) -> list[dict[
     out = []
     for s in seeds:
         with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose("config", overrides=[f"seed={int(s)}", f"experiment_name={EXPERIMENT}", "progress=false",
+            cfg = compose("validate", overrides=[f"seed={int(s)}", f"experiment_name={EXPERIMENT}", "progress=false",
                                                *overrides])
         run_dir = Path("outputs") / "personalise" / f"seed{int(s)}"
         _log.info("seed %d: validation", s)

@@ -386,11 +386,11 @@ def run_prediction(cfg: DictConfig, run_dir: Path | None = None) -> PredictionOu
     from hydra.utils import instantiate
 
     from copacc import plots
-    from copacc.run.checks import check_root_config
+    from copacc.app_configs import check_config
     from copacc.run.data import get_eventset
     from copacc.zoo.base import pack_inputs
 
-    check_root_config(cfg)
+    check_config(cfg)
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
     pcfg, modes = predict_config(cfg), list(instantiate(cfg.protocol).train_modes)

@@ -216,11 +216,11 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
     ``cfg.reuse`` (a search trial is always trained).
     """
     from copacc import tracking
+    from copacc.app_configs import check_config
     from copacc.evaluate.protocol import run_protocol
-    from copacc.run.checks import check_root_config
     from copacc.run.data import get_eventset, truth_intents
 
-    check_root_config(cfg)      # before any run exists: a bad seed is an error naming the key, not a FAILED run
+    check_config(cfg)      # before any run exists: a bad seed is an error naming the key, not a FAILED run
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
     family = str(cfg.model._target_).rsplit(".", 1)[-1]

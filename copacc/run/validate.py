@@ -90,6 +90,7 @@ def run_validation(cfg: DictConfig, run_dir: Path | None = None) -> ValidationOu
     from hydra.utils import instantiate
     from joblib import Parallel, delayed
 
+    from copacc.app_configs import check_config
     from copacc.evaluate.closed_loop import DurationModel
     from copacc.evaluate.counterfactual import (
         PotentialOverrideRule,
@@ -97,11 +98,10 @@ def run_validation(cfg: DictConfig, run_dir: Path | None = None) -> ValidationOu
         group_descriptors,
         matched_pairs,
     )
-    from copacc.run.checks import check_root_config
     from copacc.run.data import get_eventset
     from copacc.run.models import instantiate_model, model_label
 
-    check_root_config(cfg)
+    check_config(cfg)
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
     vcfg, pcfg = instantiate(cfg.validate), instantiate(cfg.protocol)

@@ -161,7 +161,7 @@ class SearchSettings:
         hs = read_node(cfg)
         specs = parse_space(hs["params"])
         out = cls(hs=hs, specs=specs, space_name=hc.runtime.choices.get(NODE) or str(hs["study_name"]),
-                  config_name=hc.job.config_name or "config", searchpath=[str(p) for p in (hc.searchpath or [])],
+                  config_name=hc.job.config_name or "search", searchpath=[str(p) for p in (hc.searchpath or [])],
                   base_overrides=base_overrides(hc.overrides.task), run_dir=Path(hc.runtime.output_dir),
                   experiment=str(cfg.experiment_name), storage_url=str(hs["storage"] or default_storage_url()),
                   tracking_uri=tracking.tracking_uri())

@@ -152,11 +152,12 @@ def test_bad_space() -> None:
 
 def test_search_space_files_parse_and_do_not_change_the_training_config() -> None:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        plain = OmegaConf.to_container(compose(config_name="config"), resolve=True)
+        plain = OmegaConf.to_container(compose(config_name="search"), resolve=True)
+        assert plain.pop("hparams_search") is None            # the search's own root: no space chosen
         names = sorted(p.stem for p in (ROOT / "conf" / "hparams_search").glob("*.yaml"))
         assert {"cnn_decoder", "random_forest", "k_selection"} <= set(names)
         for name in names:
-            cfg = OmegaConf.to_container(compose(config_name="config", overrides=[f"hparams_search={name}"]),
+            cfg = OmegaConf.to_container(compose(config_name="search", overrides=[f"hparams_search={name}"]),
                                          resolve=True)
             hs = cfg.pop("hparams_search")
             assert cfg == plain, name                         # keys only under hparams_search
@@ -219,13 +220,13 @@ def test_best_experiment_yaml_composes_to_the_same_config(tmp_path: Path) -> Non
             "twin.logger.formats=[parquet]", "model.classifier.n_estimators=17", "++model.classifier.max_depth=5",
             "model.classifier.class_weight=null", "model.k_selection.threshold=0.0123456789"]
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        direct = compose(config_name="config", overrides=over, return_hydra_config=True)
+        direct = compose(config_name="search", overrides=over, return_hydra_config=True)
         groups = set(direct.hydra.runtime.choices)
         text = best_experiment_yaml(over, groups, ["a header line"])
         f = tmp_path / "conf" / "experiment" / "best" / "t.yaml"
         f.parent.mkdir(parents=True)
         f.write_text(text)
-        via_file = compose(config_name="config",
+        via_file = compose(config_name="search",
                            overrides=["experiment=best/t", f"hydra.searchpath=[file://{tmp_path / 'conf'}]"])
     assert text.startswith("# @package _global_\n# a header line\n")
     assert "- /experiment/paper" in text and "- override /model/decoder: none" in text
@@ -335,7 +336,7 @@ def test_search_writes_a_best_experiment_that_reproduces_the_best_trial(tmp_path
     assert "- override /model/decoder: none" in text
     # the file composes (as the training app would) to the best trial's params...
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config",
+        cfg = compose(config_name="search",
                       overrides=["experiment=best/tiny_rf", f"hydra.searchpath=[file://{tmp_path / 'conf'}]"])
     values = decode_params(best.params, yaml.safe_load(TINY_RF)["hparams_search"]["params"])
     assert len(values) == 3

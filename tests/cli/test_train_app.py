@@ -92,12 +92,16 @@ def test_mlflow_run_holds_everything(train_run, monkeypatch) -> None:
 
 
 #: bad root values and the message each must give (in-process below; the app end to end, slow)
-BAD_ROOT = [
-    ("seed=abc", "config key 'seed': expected an integer >= 0 (the root seed of numpy's generators), got 'abc' (str)"),
+BAD_ROOT = [     # values of the right type that cannot be used: copacc.app_configs.check_config, when a task starts
     ("seed=-1", "config key 'seed': expected an integer >= 0 (the root seed of numpy's generators), got -1 (int)"),
     ("n_jobs=0", "config key 'n_jobs': expected an integer >= 1 (worker processes), got 0 (int)"),
-    ("progress=maybe", "config key 'progress': expected true or false, got 'maybe' (str)"),
     ("logs=/no/such/logs", "config key 'logs': folder /no/such/logs does not exist"),
+]
+BAD_TYPE = [     # a wrong type or an unknown key: the typed root config (TrainApp) refuses it when Hydra composes
+    ("seed=abc", ["Value 'abc' of type 'str' could not be converted to Integer", "full_key: seed",
+                  "object_type=TrainApp"]),
+    ("progress=maybe", ["Value 'maybe' is not a valid bool", "full_key: progress"]),
+    ("sede=3", ["Key 'sede' not in 'TrainApp'", "full_key: sede"]),
 ]
 
 
@@ -106,21 +110,34 @@ def test_a_bad_root_value_is_a_config_error_naming_its_key(tmp_path, override, e
     """The check the apps run first, in-process: the message names the key, what was expected and what came."""
     from hydra import compose, initialize_config_dir
 
-    from copacc.run.checks import ConfigError, check_root_config
+    from copacc.app_configs import ConfigError, check_config
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=paper", f"cache_dir={tmp_path}/cache", override])
+        cfg = compose(config_name="train", overrides=["experiment=paper", f"cache_dir={tmp_path}/cache", override])
     with pytest.raises(ConfigError) as err:
-        check_root_config(cfg)
+        check_config(cfg)
     assert str(err.value) == expected and not (tmp_path / "cache").exists()
 
 
-@pytest.mark.parametrize("override, expected", BAD_ROOT)
+@pytest.mark.parametrize("override, expected", BAD_TYPE)
+def test_a_wrong_type_or_unknown_key_is_refused_when_the_config_composes(override, expected) -> None:
+    from hydra import compose, initialize_config_dir
+    from hydra.errors import ConfigCompositionException
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        with pytest.raises(ConfigCompositionException) as err:
+            compose(config_name="train", overrides=[override])
+    text = f"{err.value}\n{err.value.__cause__}"
+    for line in expected:
+        assert line in text, text
+
+
+@pytest.mark.parametrize("override, expected, code", [(o, [e], 2) for o, e in BAD_ROOT] + [(o, e, 1) for o, e in BAD_TYPE])
 @pytest.mark.slow   # the app in a subprocess (its messages: in-process, fast)
-def test_a_bad_root_value_is_an_error_naming_its_key_and_leaves_nothing_behind(tmp_path, override, expected) -> None:
+def test_a_bad_root_value_is_an_error_naming_its_key_and_leaves_nothing_behind(tmp_path, override, expected,
+                                                                               code) -> None:
     env = {**os.environ, "COPACC_MLRUNS": str(tmp_path / "mlruns")}
     r = subprocess.run([sys.executable, "-m", "copacc.cli.train", f"cache_dir={tmp_path}/cache", override],
                        cwd=tmp_path, capture_output=True, text=True, env=env, timeout=300)
     log = r.stdout + r.stderr
-    assert r.returncode == 2, log[-2000:]
-    assert expected in log and "Traceback" not in log
+    assert r.returncode == code, log[-2000:]
+    assert all(e in log for e in expected) and "Traceback" not in log
     assert not (tmp_path / "cache").exists()              # checked before any cache folder is touched

@@ -63,7 +63,7 @@ def test_an_impossible_twin_value_is_an_error_naming_its_key(override: str, key:
     from copacc.data.twin.config import TwinConfigError
     from copacc.run.data import build_twin_config
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[override])
+        cfg = compose(config_name="twin", overrides=[override])
     with pytest.raises(TwinConfigError, match=key.replace(".", r"\.")):
         build_twin_config(cfg)
 

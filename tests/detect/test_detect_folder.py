@@ -101,7 +101,7 @@ def test_the_detect_task_writes_annotations_lane_changes_and_skipped_trips(tmp_p
                                     "channels": CMAP_SPEC}))
     out = tmp_path / "det"
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[
+        cfg = compose(config_name="detect", overrides=[
             f"logs={logs}", f"channels={cmap}", f"detect_out={out}", "build.table_layout=long",
             "build.time_column=time_s", "n_figures=0", "progress=false"])
     metrics = run_detection(cfg, tmp_path / "run")

@@ -15,7 +15,7 @@ from tests.conftest import ROOT
 
 def _paper(overrides: list[str] | None = None):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=paper", *(overrides or [])])
+        cfg = compose(config_name="train", overrides=["experiment=paper", *(overrides or [])])
     return instantiate(cfg.model), instantiate(cfg.protocol)
 
 

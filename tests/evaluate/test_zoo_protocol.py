@@ -18,7 +18,7 @@ SHARED = {f"test/{s}/{m}" for s in ("all", "override") for m in PROFILE_METRICS}
 
 def _build(overrides: list[str]):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=overrides)
+        cfg = compose(config_name="train", overrides=overrides)
     return instantiate(cfg.model), instantiate(cfg.protocol)
 
 

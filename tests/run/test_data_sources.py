@@ -11,7 +11,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import DictConfig
 
 import copacc.data.build as build_mod
-from copacc.run.checks import ConfigError
+from copacc.app_configs import ConfigError
 from copacc.run.data import get_eventset
 from tests.helpers import UNITS, write_annotations, write_car_log
 
@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def _cfg(**over: object) -> DictConfig:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose(config_name="config", overrides=[f"{k}={v}" for k, v in over.items()] + ["progress=false"])
+        return compose(config_name="train", overrides=[f"{k}={v}" for k, v in over.items()] + ["progress=false"])
 
 
 def _driver(root: Path, name: str) -> tuple[Path, Path]:

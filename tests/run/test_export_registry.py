@@ -32,7 +32,7 @@ def synthetic_eventset(folder: Path, n: int = 60, L: int = 30, seed: int = 0) ->
 def _train(tmp: Path, es_dir: Path, model: str, *over: str):
     from copacc.run.train import fit_and_log
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose("config", overrides=[f"eventset={es_dir}", "experiment_name=t", "progress=false",
+        cfg = compose("predict", overrides=[f"eventset={es_dir}", "experiment_name=t", "progress=false",
                                            f"model={model}", *over])
     return fit_and_log(cfg, tmp / "run", label=model)
 
@@ -100,7 +100,7 @@ def test_the_predict_app_scores_a_drive_with_the_exported_model(trained) -> None
     outs = []
     for uri in (onnx_uri, f"runs:/{run.run_id}/model"):
         with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-            cfg = compose("config", overrides=[f"eventset={tmp / 'new-drive'}", f"predict.model={uri}",
+            cfg = compose("predict", overrides=[f"eventset={tmp / 'new-drive'}", f"predict.model={uri}",
                                                "progress=false"])
         outs.append(run_prediction(cfg, tmp / f"pred-{len(outs)}"))
     a, b = outs

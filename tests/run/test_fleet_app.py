@@ -33,7 +33,7 @@ def cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def _cfg(cache: Path, *extra: str):
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose("config", overrides=[f"cache_dir={cache}", *FLEET, *extra])
+        return compose("fleet", overrides=[f"cache_dir={cache}", *FLEET, *extra])
 
 
 def _runs(experiment: str = "fleet"):

@@ -35,7 +35,7 @@ TWIN = ["twin.trips.trip1.n_events=14", "twin.trips.trip2.n_events=14", "twin.tr
 
 def _cfg(tmp_path: Path, *over: str) -> DictConfig:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose(config_name="config", overrides=[f"cache_dir={tmp_path / 'cache'}", "n_examples=3", *over])
+        return compose(config_name="predict", overrides=[f"cache_dir={tmp_path / 'cache'}", "n_examples=3", *over])
 
 
 def _eventset(n: int, seed: int, modes: list[str] | None = None, names: tuple[str, ...] = FEATURE_NAMES,
@@ -81,7 +81,7 @@ def test_the_predict_group_holds_exactly_the_settings_and_their_defaults() -> No
     import yaml
     from hydra.utils import instantiate
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config")
+        cfg = compose(config_name="predict")
     assert instantiate(cfg.predict) == PredictConfig()
     keys = set(yaml.safe_load((ROOT / "conf" / "predict" / "default.yaml").read_text())) - {"_target_", "_convert_"}
     assert keys == {f.name for f in dataclasses.fields(PredictConfig)}

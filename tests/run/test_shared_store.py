@@ -515,7 +515,7 @@ def _stress_worker(i: int, start: dict[str, str]) -> None:
     os.environ["COPACC_MLRUNS"] = str(Path(start["dir"]) / f"mlruns-{i}")
     os.environ["MLFLOW_TRACKING_URI"] = start["tracking_uri"]
     hs = {**DEFAULTS, **STRESS_NODE}
-    s = SearchSettings(hs=hs, specs=parse_space(hs["params"]), space_name=STRESS_STUDY, config_name="config",
+    s = SearchSettings(hs=hs, specs=parse_space(hs["params"]), space_name=STRESS_STUDY, config_name="search",
                        searchpath=[], base_overrides=[], run_dir=Path(start["dir"]) / f"run-{i}",
                        experiment=start["experiment"], storage_url=start["storage"], tracking_uri=tracking.tracking_uri())
     study, _ = storage.create_study(s.storage_url, s.study_name, s.direction,

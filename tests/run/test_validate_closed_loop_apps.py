@@ -20,7 +20,7 @@ SMALL = ["twin.trips.trip1.n_events=14", "twin.trips.trip2.n_events=14", "twin.t
 
 def _cfg(tmp_path: Path, *over: str) -> DictConfig:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        return compose(config_name="config", overrides=[f"cache_dir={tmp_path / 'cache'}", "experiment_name=t", *over])
+        return compose(config_name="validate", overrides=[f"cache_dir={tmp_path / 'cache'}", "experiment_name=t", *over])
 
 
 @pytest.mark.slow  # simulates a small twin data set and re-runs its shared trip under six controllers

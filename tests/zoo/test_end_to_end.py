@@ -123,7 +123,7 @@ def test_bad_parameters_raise_naming_the_parameter(make, match) -> None:
                                        ("gpr", GprProfile), ("gmr", GmrProfile), ("mlp", MlpProfile)])
 def test_config_instantiates_with_exactly_the_constructor_arguments(name: str, cls: type) -> None:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=[f"model={name}", "seed=7"])
+        cfg = compose(config_name="train", overrides=[f"model={name}", "seed=7"])
     keys = set(cfg.model) - {"_target_", "_convert_"}
     assert keys == set(cls().get_params())
     est = instantiate(cfg.model)

@@ -17,7 +17,7 @@ CONF = ROOT / "conf"
 
 def _compose(overrides: list[str]):
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        return compose(config_name="config", overrides=overrides)
+        return compose(config_name="train", overrides=overrides)
 
 
 def _override(c: Component) -> list[str]:

@@ -56,7 +56,7 @@ def test_yaml_exposes_every_parameter_with_the_defaults() -> None:
     d = TwinConfig().to_dict()
     assert _keys(y) == _keys(d)
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config")
+        cfg = compose(config_name="twin")
     built = instantiate(cfg.twin)
     assert isinstance(built, TwinConfig)
     assert dataclasses.asdict(built) == d
@@ -64,7 +64,7 @@ def test_yaml_exposes_every_parameter_with_the_defaults() -> None:
 
 def test_command_line_overrides_reach_the_twin() -> None:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["seed=3", "twin.driver.desired_speed_offset_kmh=15"])
+        cfg = compose(config_name="twin", overrides=["seed=3", "twin.driver.desired_speed_offset_kmh=15"])
     built = instantiate(cfg.twin)
     assert cfg.seed == 3
     assert built.driver.desired_speed_offset_kmh == 15

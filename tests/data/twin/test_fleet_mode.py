@@ -15,7 +15,7 @@ from tests.conftest import ROOT
 
 def test_the_fleet_experiment_logs_exactly_the_build_s_channels() -> None:
     with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=["experiment=fleet"])
+        cfg = compose(config_name="fleet", overrides=["experiment=fleet"])
     log = cfg.twin.logger
     assert set(log.channels) == build_channels(BuildConfig()) and list(log.formats) == ["parquet"]
     assert log.write_truth_state is False
