@@ -28,6 +28,7 @@ import shutil
 import tempfile
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -36,6 +37,9 @@ from copacc.evaluate.leaderboard import CALIBRATION_METRICS, Board, build_board,
 from copacc.evaluate.scoring import RELIABILITY_LEVELS, coverage_name
 from copacc.report.blocks import headline_markers, write_headline
 from copacc.run.calibration import EXPERIMENT
+
+if TYPE_CHECKING:
+    from copacc.run.leaderboard import Selection
 
 __all__ = ["SUBSET", "calibration_error", "reliability_frame", "plot_reliability", "verdict", "write_calibration"]
 
@@ -102,6 +106,7 @@ def plot_reliability(rel: pd.DataFrame, table: pd.DataFrame, path: Path) -> Path
 
 
 def _fmt(r: pd.Series, m: str, digits: str = ".3f") -> str:
+    """Metric ``m`` of a board row with its interval, if it has one (``–`` when it has no value)."""
     v = r.get(m)
     if v is None or pd.isna(v):
         return "–"
@@ -158,63 +163,89 @@ def _headline(table: pd.DataFrame, head: str) -> str:
     ])
 
 
-def write_calibration(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
-                      experiment: str = EXPERIMENT, command_s: float | None = None) -> Path:
-    """Write ``docs/calibration.md``, ``docs/calibration/`` (figure, tables) and the README block from
-    the newest sweep of ``experiment``; ``command_s`` is the wall time of the sweep command, if run."""
+def _download_predictions(finished: pd.DataFrame) -> dict[str, pd.DataFrame]:
+    """Each finished run's ``tables/predictions.csv``, by run id."""
     from copacc import tracking
-    from copacc.run.identity import code_digest
-    from copacc.run.leaderboard import select_runs
-    sel = select_runs(experiment, "latest")
-    if sel.finished.empty:
-        raise ValueError(f"no FINISHED run in the newest sweep of {experiment!r}")
     with tempfile.TemporaryDirectory() as tmp:
-        preds = {rid: pd.read_csv(tracking.download_artifact(rid, "tables/predictions.csv", Path(tmp) / rid))
-                 for rid in sel.finished["run_id"]}
-    reference = "paper" if (sel.finished["label"].str.split(" · ").str[0] == "paper").any() else None
-    board = build_board(sel.finished, preds, list(CALIBRATION_METRICS), reference=reference)
-    rel_board = build_board(sel.finished, preds, [f"test/{SUBSET}/{coverage_name(q)}" for q in RELIABILITY_LEVELS],
+        return {rid: pd.read_csv(tracking.download_artifact(rid, "tables/predictions.csv", Path(tmp) / rid))
+                for rid in finished["run_id"]}
+
+
+def _boards(finished: pd.DataFrame, preds: dict[str, pd.DataFrame]) -> tuple[Board, pd.DataFrame, pd.Series]:
+    """The board of the calibration metrics, the reliability frame and each configuration's calibration error."""
+    reference = "paper" if (finished["label"].str.split(" · ").str[0] == "paper").any() else None
+    board = build_board(finished, preds, list(CALIBRATION_METRICS), reference=reference)
+    rel_board = build_board(finished, preds, [f"test/{SUBSET}/{coverage_name(q)}" for q in RELIABILITY_LEVELS],
                             reference=board.reference)
     rel = reliability_frame(rel_board)
     errors = pd.Series({lab: calibration_error(pd.Series(g["coverage"].to_numpy(), index=g["level"].to_numpy()))
                         for lab, g in rel.groupby("label", sort=False)}, dtype=float)
-    table = board.table.assign(calibration_error=board.table["label"].map(errors))
-    figdir = docs / "calibration"
+    return board, rel, errors
+
+
+def _write_figure_and_tables(figdir: Path, caption: str, rel: pd.DataFrame, table: pd.DataFrame) -> Path:
+    """Make ``figdir`` afresh and write the reliability figure, the board and the reliability table into it."""
+    from copacc import plots
     if figdir.exists():
         shutil.rmtree(figdir)
     figdir.mkdir(parents=True)
-    from copacc import plots
-    with plots.captioned(f"copacc calibration ({experiment}, sweep {str(sel.parent_run_id)[:8]})"):
+    with plots.captioned(caption):
         fig = plot_reliability(rel, table, figdir / "reliability.png")
     table.to_csv(figdir / "board.csv", index=False)
     rel.to_csv(figdir / "reliability.csv", index=False)
+    return fig
+
+
+def _sweep_seconds(experiment: str, parent_run_id: str | None) -> float:
+    """The wall time of the sweep's parent run, start to end (NaN when the store has no such run)."""
+    from copacc import tracking
     runs = tracking.runs_frame(experiment)
-    parent = runs[runs["run_id"] == sel.parent_run_id]
-    elapsed = (float((parent["end_time"] - parent["start_time"]).dt.total_seconds().iloc[0])
-               if len(parent) else float("nan"))
+    parent = runs[runs["run_id"] == parent_run_id]
+    return (float((parent["end_time"] - parent["start_time"]).dt.total_seconds().iloc[0])
+            if len(parent) else float("nan"))
+
+
+def _speed_lines(finished: pd.DataFrame) -> list[str]:
+    """The Markdown table of each run's fit-and-predict and predict_dist time (its ``time/`` metrics)."""
     speed = ["| configuration | fit and predict, all splits (s) | of which predict_dist and its scores (s) |",
              "|---|---|---|"]
-    for _, r in sel.finished.iterrows():
+    for _, r in finished.iterrows():
         cells = [r.get(f"metrics.time/{k}_s") for k in ("fit_predict", "predict_dist")]
         speed.append(f"| {str(r['label']).split(' · ')[0]} | "
                      + " | ".join("" if v is None or pd.isna(v) else f"{v:.1f}" for v in cells) + " |")
+    return speed
+
+
+def _reliability_lines(rel: pd.DataFrame, errors: pd.Series) -> list[str]:
+    """The Markdown table of the coverage at every level and the calibration error, per configuration."""
     levels = [f"{q:g}" for q in RELIABILITY_LEVELS]
-    rel_lines = ["| configuration | " + " | ".join(f"coverage at {q}" for q in levels) + " | calibration error |",
-                 "|" + "---|" * (len(levels) + 2)]
+    lines = ["| configuration | " + " | ".join(f"coverage at {q}" for q in levels) + " | calibration error |",
+             "|" + "---|" * (len(levels) + 2)]
     for lab in dict.fromkeys(rel["label"]):
         g = rel[rel["label"] == lab]
         cells = [("–" if pd.isna(r.coverage) else f"{r.coverage:.3f} [{r.low:.3f}, {r.high:.3f}]")
                  for r in g.itertuples()]
         err = errors.get(lab, np.nan)
-        rel_lines.append(f"| {lab} | " + " | ".join(cells) + f" | {'–' if pd.isna(err) else f'{err:.3f}'} |")
-    n_folds = int(sel.finished.get("params.protocol.n_folds", pd.Series([0])).iloc[0])
-    n_rep = int(sel.finished.get("params.protocol.n_repeats", pd.Series([0])).iloc[0])
-    strata = sel.finished["stratum"].nunique()
-    head = verdict(table, errors)
+        lines.append(f"| {lab} | " + " | ".join(cells) + f" | {'–' if pd.isna(err) else f'{err:.3f}'} |")
+    return lines
+
+
+def _timing_text(elapsed: float, command_s: float | None) -> str:
+    """The sweep's wall time and, if known, the sweep command's, in words."""
     timing = f"**{elapsed:.0f} s** wall time for the sweep (parent run, start to end)"
     if command_s is not None:
         timing += f", {command_s:.0f} s for the sweep command"
-    lines = [
+    return timing
+
+
+def _page_lines(experiment: str, sel: Selection, board: Board, rel_lines: list[str], head: str, timing: str,
+                speed: list[str]) -> list[str]:
+    """The lines of docs/calibration.md: protocol, what each distribution is, the board, reliability, speed."""
+    from copacc.run.identity import code_digest
+    n_folds = int(sel.finished.get("params.protocol.n_folds", pd.Series([0])).iloc[0])
+    n_rep = int(sel.finished.get("params.protocol.n_repeats", pd.Series([0])).iloc[0])
+    strata = sel.finished["stratum"].nunique()
+    return [
         "# Calibration of the predictive distributions",
         "",
         f"Generated by `python -m copacc.cli.calibration` on {_dt.date.today().isoformat()} from the MLflow store "
@@ -266,6 +297,24 @@ def write_calibration(docs: Path = Path("docs"), readme: Path | None = Path("REA
         *speed,
         "",
     ]
+
+
+def write_calibration(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
+                      experiment: str = EXPERIMENT, command_s: float | None = None) -> Path:
+    """Write ``docs/calibration.md``, ``docs/calibration/`` (figure, tables) and the README block from
+    the newest sweep of ``experiment``; ``command_s`` is the wall time of the sweep command, if run."""
+    from copacc.run.leaderboard import select_runs
+    sel = select_runs(experiment, "latest")
+    if sel.finished.empty:
+        raise ValueError(f"no FINISHED run in the newest sweep of {experiment!r}")
+    board, rel, errors = _boards(sel.finished, _download_predictions(sel.finished))
+    table = board.table.assign(calibration_error=board.table["label"].map(errors))
+    fig = _write_figure_and_tables(docs / "calibration", f"copacc calibration ({experiment}, sweep "
+                                   f"{str(sel.parent_run_id)[:8]})", rel, table)
+    timing = _timing_text(_sweep_seconds(experiment, sel.parent_run_id), command_s)
+    head = verdict(table, errors)
+    lines = _page_lines(experiment, sel, board, _reliability_lines(rel, errors), head, timing,
+                        _speed_lines(sel.finished))
     out = docs / "calibration.md"
     out.write_text("\n".join(lines))
     _log.info("written %s and %s", out, fig)

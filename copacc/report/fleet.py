@@ -67,6 +67,7 @@ def comparison_table(rows: pd.DataFrame, metrics: list[str], n_boot: int, seed: 
 
 
 def _latest(experiment: str) -> pd.Series:
+    """The newest FINISHED parent run of ``experiment`` (an error naming the command when there is none)."""
     from copacc import tracking
     runs = tracking.runs_frame(experiment)
     if runs.empty:
@@ -79,17 +80,28 @@ def _latest(experiment: str) -> pd.Series:
     return parents.sort_values("start_time").iloc[-1]
 
 
-def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
-                     experiment: str = "fleet", run_id: str | None = None) -> Path:
-    """Write ``docs/fleet.md``, ``docs/fleet/`` (figure, tables) and the README block from a fleet run."""
-    from copacc import tracking
-    from copacc.evaluate.metrics import PROFILE_METRICS
-    from copacc.report.blocks import replace_block
+def _param(run: pd.Series, key: str) -> object:
+    """The run's param ``key`` (``""`` when it has none, or the store's frame holds NaN for it)."""
+    v = run.get(f"params.{key}", "")
+    return "" if isinstance(v, float) and np.isnan(v) else v
 
+
+def _tag(run: pd.Series, key: str) -> object:
+    """The run's tag ``key`` (``""`` when it has none, or the store's frame holds NaN for it)."""
+    v = run.get(f"tags.{key}", "")
+    return "" if isinstance(v, float) and np.isnan(v) else v
+
+
+def _select_run(experiment: str, run_id: str | None) -> pd.Series:
+    """The run ``run_id`` of ``experiment``, or its newest FINISHED fleet parent run."""
+    from copacc import tracking
     runs = tracking.runs_frame(experiment)
-    run = runs[runs["run_id"] == run_id].iloc[0] if run_id else _latest(experiment)
-    rid = str(run["run_id"])
-    figdir = Path(docs) / "fleet"
+    return runs[runs["run_id"] == run_id].iloc[0] if run_id else _latest(experiment)
+
+
+def _fetch_artifacts(rid: str, figdir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Download the run's learning curve and per-driver table; copy its figures into ``figdir`` (made afresh)."""
+    from copacc import tracking
     if figdir.exists():
         shutil.rmtree(figdir)
     figdir.mkdir(parents=True)
@@ -100,39 +112,46 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
                            keep_default_na=False, na_values=[""])
         for name in ("learning_curve.png", "learning_curve.svg"):
             shutil.copy(tracking.download_artifact(rid, f"figures/{name}", t / "c"), figdir / name)
-    p = lambda k: run.get(f"params.{k}", "")
-    tg = lambda k: run.get(f"tags.{k}", "")
-    metric = str(p("fleet.metric"))
-    seed = int(p("seed") or 0)
-    n_boot = int(p("fleet.n_boot") or 2000)
-    curve.to_csv(figdir / "learning_curve.csv", index=False)
-    comp = comparison_table(rows, [f"test/{s}/{m}" for s in ("override", "all") for m in PROFILE_METRICS],
-                            n_boot, seed)
-    comp.to_csv(figdir / "comparison.csv", index=False)
-    label, n_drv = tg("config_label"), tg("n_drivers")
-    parts = [str(p(f"model.{slot}._target_")).rsplit(".", 1)[-1] for slot in ("clusterer", "k_selection", "classifier",
-                                                                               "decoder")]
-    if all(x and x != "nan" for x in parts):                 # a hybrid: name its stages (the label names only the family)
+    return curve, rows
+
+
+def _model_label(run: pd.Series) -> str:
+    """The configuration label, with the stages of a hybrid named (the label names only the family)."""
+    label = _tag(run, "config_label")
+    parts = [str(_param(run, f"model.{slot}._target_")).rsplit(".", 1)[-1]
+             for slot in ("clusterer", "k_selection", "classifier", "decoder")]
+    if all(x and x != "nan" for x in parts):
         label = f"{label}: {', '.join(parts)}"
-    secs = float(run.get("metrics.time/fleet_s", float("nan")))
+    return label
+
+
+def _data_text(run: pd.Series) -> str:
+    """What the run's time went to in getting its data, in words."""
     data_secs = float(run.get("metrics.time/data_s", float("nan")))
-    data_txt = ("the twin and its EventSet loaded, resumed or built within it" if not np.isfinite(data_secs) else
-                f"of which {data_secs:.0f} s to get the data set and its EventSet (from the cache, or built)")
-    be_p, be_q = tg("break_even_personal"), tg("break_even_prior")
-    command = tg("command") or FLEET_COMMAND
+    return ("the twin and its EventSet loaded, resumed or built within it" if not np.isfinite(data_secs) else
+            f"of which {data_secs:.0f} s to get the data set and its EventSet (from the cache, or built)")
 
-    def n_of(v: str, s: str) -> str:
-        r = curve[(curve["variant"] == v) & (curve["size"] == s)]
-        return f"{r['n_train'].iloc[0]:.0f}" if len(r) else "?"
 
-    def be_text(v: str, s: str) -> str:
-        if s in ("", "None"):
-            r = curve[(curve["variant"] == v) & (curve["size"] == "all")]
-            d = "" if r.empty else (f"; with all of them, Δ = "
-                                    f"{ci(r['diff'].iloc[0], r['diff_low'].iloc[0], r['diff_high'].iloc[0], '{:+.4f}')}")
-            return (f"the {v} model does not beat the population model (with its whole interval) at any size, "
-                    f"up to all of the driver's training events (median {n_of(v, 'all')}{d})")
-        return f"the {v} model beats the population model from size **{s}** (median {n_of(v, s)} training events)"
+def _median_n(curve: pd.DataFrame, variant: str, size: str) -> str:
+    """The median number of training events of ``variant`` at ``size`` (``?`` when the curve has no such row)."""
+    r = curve[(curve["variant"] == variant) & (curve["size"] == size)]
+    return f"{r['n_train'].iloc[0]:.0f}" if len(r) else "?"
+
+
+def _break_even_text(curve: pd.DataFrame, variant: str, size: str) -> str:
+    """Where ``variant`` beats the population model (its break-even ``size``), or that it never does."""
+    if size in ("", "None"):
+        r = curve[(curve["variant"] == variant) & (curve["size"] == "all")]
+        d = "" if r.empty else (f"; with all of them, Δ = "
+                                f"{ci(r['diff'].iloc[0], r['diff_low'].iloc[0], r['diff_high'].iloc[0], '{:+.4f}')}")
+        return (f"the {variant} model does not beat the population model (with its whole interval) at any size, "
+                f"up to all of the driver's training events (median {_median_n(curve, variant, 'all')}{d})")
+    return (f"the {variant} model beats the population model from size **{size}** "
+            f"(median {_median_n(curve, variant, size)} training events)")
+
+
+def _curve_lines(curve: pd.DataFrame) -> list[str]:
+    """The Markdown table of the learning curve (the population, which does not depend on n, in one row)."""
     lines = ["| variant | size | median n | drivers | mean [95 % CI] | Δ vs population [95 % CI] | p (Wilcoxon) |",
              "|---|---|---|---|---|---|---|"]
     first_pop = curve.index[curve["variant"] == "population"].min()
@@ -146,31 +165,62 @@ def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("READ
         pv = "" if r["variant"] == "population" or not np.isfinite(r["p_value"]) else f"{r['p_value']:.2g}"
         lines.append(f"| {r['variant']} | {r['size']} | {r['n_train']:.0f} | {r['n_drivers']} | "
                      f"{ci(r['mean'], r['low'], r['high'], '{:.4f}')} | {d} | {pv} |".replace("| nan |", "| – |"))
+    return lines
+
+
+def _failures_text(rows: pd.DataFrame) -> str:
+    """The paragraph on the personal fits that could not be made (empty when every fit was made)."""
     err = rows["error"].astype(object).where(rows["error"].notna(), "")      # read back: "" comes back as NaN
     fails = rows[(rows["variant"] == "personal") & (err != "")]
-    fail_txt = ("" if fails.empty else
-                "\nPersonal fits that could not be made (counted as missing at that size, not as errors of the "
-                "model): " + ", ".join(f"size {s}: {len(g)} driver(s) ({g['error'].iloc[0].split(':')[0]})"
-                                       for s, g in fails.groupby("size")) + ".\n")
-    other = metric.replace("/override/", "/all/")           # the same metric over every test event
-    on_all = ""
-    if other != metric and other in set(comp["metric"]):
-        r = comp.set_index("metric").loc[other]
-        on_all = (f" Over all held-out events (`{other}`, manual drives too): personal − population "
-                  f"{r.get('personal − population', '–')}, prior − population {r.get('prior − population', '–')}.")
-    headline = (f"On the twin's fleet of {n_drv} drivers ({label}, seed {seed}), scored by `{metric}` on each "
-                f"driver's held-out events: {be_text('personal', be_p)}; {be_text('prior', be_q)}.{on_all} "
-                f"Measured by `{command}` (then `python -m copacc.cli.fleet_page`); "
-                f"MLflow run `{rid[:8]}`, {secs:.0f} s on this 2-core machine. Details: [docs/fleet.md](docs/fleet.md).")
-    comp_md = ["| metric | personal (all events) | population | prior (all events) | personal − population | prior − population |",
-               "|---|---|---|---|---|---|"]
-    for _, r in comp.iterrows():
-        comp_md.append("| " + " | ".join(str(r.get(c, "–")) if pd.notna(r.get(c, None)) else "–" for c in
-                                          ["metric", "personal", "population", "prior", "personal − population",
-                                           "prior − population"]) + " |")
-    page = f"""# A fleet of drivers: personal, population and prior models
+    if fails.empty:
+        return ""
+    return ("\nPersonal fits that could not be made (counted as missing at that size, not as errors of the "
+            "model): " + ", ".join(f"size {s}: {len(g)} driver(s) ({g['error'].iloc[0].split(':')[0]})"
+                                   for s, g in fails.groupby("size")) + ".\n")
 
-<!-- generated by python -m copacc.cli.fleet_page from MLflow run {rid}; do not edit by hand -->
+
+def _on_all_text(comp: pd.DataFrame, metric: str) -> str:
+    """The sentence on the same metric over all held-out events (empty when ``metric`` is already over all)."""
+    other = metric.replace("/override/", "/all/")
+    if other == metric or other not in set(comp["metric"]):
+        return ""
+    r = comp.set_index("metric").loc[other]
+    return (f" Over all held-out events (`{other}`, manual drives too): personal − population "
+            f"{r.get('personal − population', '–')}, prior − population {r.get('prior − population', '–')}.")
+
+
+def _headline(run: pd.Series, curve: pd.DataFrame, comp: pd.DataFrame, label: str, command: str) -> str:
+    """The README's headline sentence: the break-evens, the metric over all events, the run that measured them."""
+    metric, seed = str(_param(run, "fleet.metric")), int(_param(run, "seed") or 0)
+    secs = float(run.get("metrics.time/fleet_s", float("nan")))
+    be_p, be_q = _tag(run, "break_even_personal"), _tag(run, "break_even_prior")
+    return (f"On the twin's fleet of {_tag(run, 'n_drivers')} drivers ({label}, seed {seed}), scored by `{metric}` "
+            f"on each driver's held-out events: {_break_even_text(curve, 'personal', be_p)}; "
+            f"{_break_even_text(curve, 'prior', be_q)}.{_on_all_text(comp, metric)} "
+            f"Measured by `{command}` (then `python -m copacc.cli.fleet_page`); "
+            f"MLflow run `{str(run['run_id'])[:8]}`, {secs:.0f} s on this 2-core machine. "
+            f"Details: [docs/fleet.md](docs/fleet.md).")
+
+
+def _comparison_lines(comp: pd.DataFrame) -> list[str]:
+    """The Markdown table of the personal / population / prior comparison on every metric."""
+    cols = ["metric", "personal", "population", "prior", "personal − population", "prior − population"]
+    lines = ["| metric | personal (all events) | population | prior (all events) | personal − population | prior − population |",
+             "|---|---|---|---|---|---|"]
+    for _, r in comp.iterrows():
+        lines.append("| " + " | ".join(str(r.get(c, "–")) if pd.notna(r.get(c, None)) else "–" for c in cols) + " |")
+    return lines
+
+
+def _page(run: pd.Series, headline: str, label: str, command: str, n_boot: int, curve_md: list[str], fail_txt: str,
+          comp_md: list[str]) -> str:
+    """The text of docs/fleet.md."""
+    p = lambda k: _param(run, k)
+    tg = lambda k: _tag(run, k)
+    secs = float(run.get("metrics.time/fleet_s", float("nan")))
+    return f"""# A fleet of drivers: personal, population and prior models
+
+<!-- generated by python -m copacc.cli.fleet_page from MLflow run {run['run_id']}; do not edit by hand -->
 
 {headline.replace("(docs/fleet.md)", "(fleet.md)").replace(" Details: [docs/fleet.md](fleet.md).", "")}
 
@@ -191,9 +241,9 @@ whose whole interval of Δ is below zero.
 
 ![learning curve](fleet/learning_curve.png)
 
-## Learning curve: `{metric}`
+## Learning curve: `{p('fleet.metric')}`
 
-{chr(10).join(lines)}
+{chr(10).join(curve_md)}
 {fail_txt}
 ## Personal vs population vs prior, every metric (size all)
 
@@ -201,9 +251,9 @@ whose whole interval of Δ is below zero.
 
 ## The job
 
-* drivers: {n_drv} ({tg('n_computed')} computed in the run, {tg('n_reused')} reused from the task store,
+* drivers: {tg('n_drivers')} ({tg('n_computed')} computed in the run, {tg('n_reused')} reused from the task store,
   {tg('n_failed')} failed{': ' + tg('failed_drivers') if tg('failed_drivers') else ''}, {tg('n_skipped')} skipped);
-* engine: `{tg('engine')}` ({p('engine.n_workers')} workers), {secs:.0f} s end to end, {data_txt};
+* engine: `{tg('engine')}` ({p('engine.n_workers')} workers), {secs:.0f} s end to end, {_data_text(run)};
 * EventSet fingerprint `{tg('dataset_fingerprint')[:16]}`, commit `{tg('git_commit')[:10]}`;
 * tables: [learning_curve.csv](fleet/learning_curve.csv), [comparison.csv](fleet/comparison.csv); per driver:
   the run's `tables/fleet_drivers.csv` and its child runs in MLflow.
@@ -211,13 +261,39 @@ whose whole interval of Δ is below zero.
 Reproduce: `{command}` (the 100-driver twin is simulated into the cache the first time), then
 `python -m copacc.cli.fleet_page` — or `make fleet` for both.
 """
+
+
+def _write_readme_block(readme: Path | None, headline: str, curve_md: list[str], page: Path) -> None:
+    """Replace the README's fleet block by the headline and the learning curve (a warning if it has none)."""
+    from copacc.report.blocks import replace_block
+    if readme is None or not Path(readme).is_file():
+        return
+    text = Path(readme).read_text()
+    if _START in text:
+        block = f"{headline}\n\n" + "\n".join(curve_md) + "\n"
+        Path(readme).write_text(replace_block(text, "\n" + block, _START, _END))
+    else:
+        _log.warning("%s has no %s block: only %s written", readme, _START, page)
+
+
+def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
+                     experiment: str = "fleet", run_id: str | None = None) -> Path:
+    """Write ``docs/fleet.md``, ``docs/fleet/`` (figure, tables) and the README block from a fleet run."""
+    from copacc.evaluate.metrics import PROFILE_METRICS
+    run = _select_run(experiment, run_id)
+    figdir = Path(docs) / "fleet"
+    curve, rows = _fetch_artifacts(str(run["run_id"]), figdir)
+    seed = int(_param(run, "seed") or 0)
+    n_boot = int(_param(run, "fleet.n_boot") or 2000)
+    curve.to_csv(figdir / "learning_curve.csv", index=False)
+    comp = comparison_table(rows, [f"test/{s}/{m}" for s in ("override", "all") for m in PROFILE_METRICS],
+                            n_boot, seed)
+    comp.to_csv(figdir / "comparison.csv", index=False)
+    label = _model_label(run)
+    command = _tag(run, "command") or FLEET_COMMAND
+    headline = _headline(run, curve, comp, label, command)
+    curve_md = _curve_lines(curve)
     out = Path(docs) / "fleet.md"
-    out.write_text(page)
-    if readme is not None and Path(readme).is_file():
-        text = Path(readme).read_text()
-        if _START in text:
-            block = f"{headline}\n\n" + "\n".join(lines) + "\n"
-            Path(readme).write_text(replace_block(text, "\n" + block, _START, _END))
-        else:
-            _log.warning("%s has no %s block: only %s written", readme, _START, out)
+    out.write_text(_page(run, headline, label, command, n_boot, curve_md, _failures_text(rows), _comparison_lines(comp)))
+    _write_readme_block(readme, headline, curve_md, out)
     return out

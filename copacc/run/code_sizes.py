@@ -56,11 +56,6 @@ OVER_LIMIT: dict[str, str] = {
     "zoo/k_selection.py": "the K selectors: silhouette stability, best silhouette, BIC, gap, fixed",
     "zoo/classifiers.py": "to split: the scaled classifiers and the MiniRocket window classifier",
     "zoo/probabilistic.py": "the two probabilistic baselines (GPR, GMR) on shared PCA scores",
-    # -- functions to split --------------------------------------------------------------------------
-    "report/fleet.py::write_fleet_page": "to split",
-    "report/calibration.py::write_calibration": "to split",
-    "report/personalise.py::write_report": "to split",
-    "report/results.py::write_results": "to split",
 }
 
 
