@@ -37,7 +37,7 @@ $(DEPS): pyproject.toml $(LOCK)
 	$(PIP) install --quiet --require-hashes -r $(LOCK)
 	@touch $(DEPS)
 
-$(STAMP): $(DEPS)
+$(STAMP): $(DEPS) pyproject.toml
 	@# setuptools warns, for every editable install with a package-dir mapping (conf/ -> copacc.conf),
 	@# that a folder named like the package could shadow it: nothing to act on, so it is silenced.
 	PYTHONWARNINGS=ignore $(PIP) install --quiet --no-deps --no-build-isolation -e .

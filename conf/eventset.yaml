@@ -5,5 +5,6 @@ defaults:
   - common/hydra
   - data: twin
   - build: default
+  - realism: default       # the twin's summary: reference values of its realism report (report=true)
   - _self_
   - debug: null

@@ -128,7 +128,7 @@ class TwinApp(CommonKeys):
 
 
 @dataclass
-class EventSetApp(DataKeys):
+class EventSetApp(DataKeys, TwinApp):
     """copacc.cli.eventset: build an EventSet from the twin's logs or yours, and summarise it."""
 
 
@@ -210,7 +210,8 @@ COMMANDS: dict[str, type] = {
 
 
 def register_schemas() -> None:
-    """Store every command's schema in Hydra's ConfigStore as ``schema_<command>`` (idempotent)."""
+    """Store every command's schema in Hydra's ConfigStore as ``schema_<command>`` (idempotent; called by the
+    ``hydra_plugins.copacc_schemas`` plugin, which Hydra imports when it starts)."""
     from hydra.core.config_store import ConfigStore
     cs = ConfigStore.instance()
     for name, schema in COMMANDS.items():

@@ -1,7 +1,7 @@
-"""OmegaConf resolvers of copacc's configs, and the commands' typed schemas, registered on ``import copacc``.
+"""OmegaConf resolvers of copacc's configs, registered on ``import copacc``.
 
 ``${copacc.help:<command>}`` — :func:`command_help`: the ``--help`` of a command, from its schema in
-:mod:`copacc.app_configs` (which :func:`register_resolvers` stores in Hydra's ConfigStore).
+:mod:`copacc.app_configs` (imported only when a help is asked for).
 
 ``${copacc.sweep_id:}`` — :func:`process_sweep_id`: one :func:`new_sweep_id` per process, the
 identity of a multirun sweep (:mod:`copacc.run.sweep`). Every config composed in the process sees the
@@ -47,13 +47,10 @@ def command_help(command: str) -> str:
 
 
 def register_resolvers() -> None:
-    """Register ``${copacc.sweep_id:}`` and ``${copacc.help:<command>}`` with OmegaConf, and the commands'
-    typed schemas with Hydra's ConfigStore (idempotent)."""
+    """Register ``${copacc.sweep_id:}`` and ``${copacc.help:<command>}`` with OmegaConf (idempotent; the
+    commands' typed schemas are stored by the ``hydra_plugins.copacc_schemas`` plugin when Hydra starts)."""
     from omegaconf import OmegaConf
-
-    from copacc.app_configs import register_schemas
     if not OmegaConf.has_resolver("copacc.sweep_id"):
         OmegaConf.register_new_resolver("copacc.sweep_id", process_sweep_id, use_cache=True)
     if not OmegaConf.has_resolver("copacc.help"):
         OmegaConf.register_new_resolver("copacc.help", command_help)
-    register_schemas()

@@ -79,7 +79,8 @@ def test_the_wheel_installed_in_a_fresh_venv_runs_outside_the_checkout(tmp_path:
     before = _files(site)
 
     helped = _run([str(venv / "bin" / "copacc-train"), "--help"], cwd=work, env=env).stdout
-    assert "== Configuration groups ==" in helped and "experiment:" in helped and "paper" in helped
+    assert "== Config groups" in helped and "experiment=null" in helped and "paper" in helped   # the typed help
+    assert "seed=0  (int, >= 0)" in helped                  # the schema, from the plugin in the wheel
 
     small = ["twin.trips.trip1.n_events=6", "twin.trips.trip2.n_events=30", "twin.trips.trip3.n_events=30",
              "twin.logger.formats=[parquet]", "n_jobs=1", "progress=false"]
