@@ -57,7 +57,7 @@ STAGES = (
     ("warm run", "log the dataset", "copacc.tracking.runs", "log_dataset", "the EventSet table as an MLflow dataset"),
     ("warm run", "the protocol", "copacc.evaluate.protocol", "run_protocol", "the paper's split: fit, predict, score"),
     ("warm run", "  of which the hybrid's fit", "copacc.zoo.pipeline", "_fit", "clustering, K, classifier, decoder"),
-    ("warm run", "  of which the CNN decoder", "copacc.zoo.decoders", "_fit", "the residual decoder's training (torch)"),
+    ("warm run", "  of which the CNN decoder", "copacc.zoo.cnn_decoder", "_fit", "the residual decoder's training (torch)"),
     ("warm run", "  of which the nested classifier CV", "copacc.evaluate.protocol", "_nested_classifier_cv",
      "the classifier's 5-fold CV in the training part"),
     ("warm run", "figures", "copacc.run.train", "_figures", "7 matplotlib figures, logged"),

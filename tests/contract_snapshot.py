@@ -40,9 +40,9 @@ def snapshot(out: Path) -> dict:
     from copacc.data.build import build_eventset
     from copacc.data.twin.config import TripConfig, TwinConfig
     from copacc.data.twin.dataset import simulate_dataset
-    from copacc.zoo.basic_decoders import RidgeDecoder
     from copacc.zoo.clustering import AgglomerativeClusterer
-    from copacc.zoo.decoders import Cnn1dDecoder
+    from copacc.zoo.cnn_decoder import Cnn1dDecoder
+    from copacc.zoo.decoders import RidgeDecoder
     from copacc.zoo.k_selection import SilhouetteStability
     from copacc.zoo.mlp_profile import MlpProfile
     from copacc.zoo.pipeline import HybridProfilePredictor

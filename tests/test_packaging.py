@@ -26,9 +26,9 @@ def _pyproject() -> dict:
 
 def test_the_explicit_package_list_names_every_package_of_the_source_tree() -> None:
     listed = set(_pyproject()["tool"]["setuptools"]["packages"])
-    found = {".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "copacc").rglob("__init__.py")
-             if "__pycache__" not in p.parts}
-    assert listed == found | {"copacc.conf", "hydra_plugins", "hydra_plugins.copacc_dask_launcher"}
+    found = {".".join(p.parent.relative_to(ROOT).parts) for top in ("copacc", "hydra_plugins")
+             for p in (ROOT / top).rglob("__init__.py") if "__pycache__" not in p.parts}
+    assert listed == found | {"copacc.conf", "hydra_plugins"}      # hydra_plugins: a namespace package
 
 
 def test_the_lock_pins_every_dependency_with_hashes_and_torch_as_its_cpu_build() -> None:

@@ -188,8 +188,8 @@ def _decoder_residual(g: Graph, x: str, label: str, dec: Any, n_clusters: int,
     With ``offset`` (a list), a constant (L,) part of the residual may be left out of the graph and
     appended to it instead, for the caller to fold into its centroids.
     """
-    from copacc.zoo.basic_decoders import CentroidDecoder, MlpDecoder, RidgeDecoder
-    from copacc.zoo.decoders import Cnn1dDecoder
+    from copacc.zoo.cnn_decoder import Cnn1dDecoder
+    from copacc.zoo.decoders import CentroidDecoder, MlpDecoder, RidgeDecoder
 
     F, L = dec.n_features_in_, dec.L_
     if isinstance(dec, CentroidDecoder):
@@ -223,7 +223,7 @@ def _decoder_residual(g: Graph, x: str, label: str, dec: Any, n_clusters: int,
 def _cnn1d(g: Graph, x32: str, idx: str, dec: Any) -> str:
     """The 1D-CNN decoder written out in float32 from its weights, with its affine maps folded in.
 
-    The module (:class:`copacc.zoo.decoders._Cnn1dNet`) computes ``fc(concat(E[idx], (x - μ) / σ))``
+    The module (:class:`copacc.zoo.cnn_decoder._Cnn1dNet`) computes ``fc(concat(E[idx], (x - μ) / σ))``
     then the transposed convolutions, and the decoder rescales by ``r_scale``. Folded here: the
     standardisation into the first layer's context weights, the embedding into a (K, H) table added
     to that layer's bias, ``r_scale`` into the last convolution. Returns the residual minus ``r_mean``

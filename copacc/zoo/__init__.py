@@ -13,7 +13,7 @@ Examples
 >>> zoo._WHERE["AgglomerativeClusterer"], zoo._WHERE["REGISTRY"]
 ('clustering', 'registry')
 >>> zoo.Cnn1dDecoder.__module__
-'copacc.zoo.decoders'
+'copacc.zoo.cnn_decoder'
 """
 
 from functools import cache

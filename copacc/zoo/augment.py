@@ -1,9 +1,9 @@
 """Training-time augmentation of residual curves: smooth temporal warping, then Gaussian noise (numpy only).
 
 The paper trains its 1D-CNN residual decoder on augmented copies of the training residuals
-(Gaussian noise and temporal warping); :class:`~copacc.zoo.decoders.Cnn1dDecoder` draws fresh copies
+(Gaussian noise and temporal warping); :class:`~copacc.zoo.cnn_decoder.Cnn1dDecoder` draws fresh copies
 every epoch from the training part only, never from its validation part and never in ``predict``.
-This module does not import torch (:mod:`copacc.zoo.basic_decoders` and :mod:`copacc.zoo.decoders`
+This module does not import torch (:mod:`copacc.zoo.decoders` and :mod:`copacc.zoo.cnn_decoder`
 re-export :func:`augment_residuals`).
 
 :func:`augment_residuals`

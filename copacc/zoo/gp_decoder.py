@@ -7,7 +7,7 @@ baseline of the zoo. :class:`GprDecoder` puts the same model in the decoder slot
 be compared with the GPR with the *only* difference being the cluster structure (centroid + label).
 
 Design: the context and the cluster label enter one GP input ``[x, onehot(y)]`` (N, F + K), as in
-:class:`~copacc.zoo.basic_decoders.RidgeDecoder`; the residual curves are reduced to their first
+:class:`~copacc.zoo.decoders.RidgeDecoder`; the residual curves are reduced to their first
 ``n_components`` principal components with one ARD-RBF GP each (the construction and its reasons are
 those of :class:`~copacc.zoo.probabilistic.GprProfile`, which this class fits on the design). The
 one-hot columns get their own length scales, so the GP learns how much the label matters; with a
@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from copacc.zoo._params import check_int_param, check_random_state_param
-from copacc.zoo.basic_decoders import BaseResidualDecoder, _one_hot
+from copacc.zoo.decoders import BaseResidualDecoder, _one_hot
 from copacc.zoo.probabilistic import GprProfile
 
 __all__ = ["GprDecoder"]

@@ -2,7 +2,7 @@
 
 The neural-network member of the end-to-end baselines of :mod:`copacc.zoo.end_to_end` (the paper's
 reference to ANN-based ACC personalisation, Nava 2019), kept in its own module because it is the only
-one that imports torch. Training mirrors :class:`~copacc.zoo.decoders.Cnn1dDecoder`: CPU, Adam,
+one that imports torch. Training mirrors :class:`~copacc.zoo.cnn_decoder.Cnn1dDecoder`: CPU, Adam,
 seeded and deterministic, a validation part of the training data for early stopping (best weights
 kept), ``torch.set_num_threads(n_threads)`` during fit/predict and restored afterwards, and one
 :func:`copacc.zoo.monitor.report` per epoch so an Optuna search can prune.
@@ -68,7 +68,7 @@ class MlpProfile(PredictiveDistributionMixin, BaseProfilePredictor):
     """A multilayer perceptron from the standardised context (F,) to the standardised profile (L,).
 
     **Target.** The network outputs all L points of the profile, standardised with a per-point mean
-    and *one* global scale (``(a - a_mean) / a_scale``, as :class:`~copacc.zoo.decoders.Cnn1dDecoder`
+    and *one* global scale (``(a - a_mean) / a_scale``, as :class:`~copacc.zoo.cnn_decoder.Cnn1dDecoder`
     does for residuals) — not PCA scores. With a single scale, the MSE it minimises and the
     validation loss it stops on are the profile MSE in (m/s²)² up to a constant factor, i.e. the
     metric the models are compared with, and there is no basis size to tune; the output layer is a

@@ -35,7 +35,7 @@ Examples
 >>> from sklearn.tree import DecisionTreeClassifier
 >>> from copacc.zoo.clustering import AgglomerativeClusterer
 >>> from copacc.zoo.k_selection import FixedK
->>> from copacc.zoo.basic_decoders import CentroidDecoder
+>>> from copacc.zoo.decoders import CentroidDecoder
 >>> rng = np.random.default_rng(0)
 >>> X = rng.normal(size=(40, 3)); A = np.where(X[:, :1] > 0, 1.0, 0.0) + 0.01 * rng.normal(size=(40, 8))
 >>> p = HybridProfilePredictor(AgglomerativeClusterer(), FixedK(2), DecisionTreeClassifier(random_state=0),
@@ -137,8 +137,8 @@ class HybridProfilePredictor(PredictiveDistributionMixin, BaseProfilePredictor):
         """A tiny hybrid for checks: Ward, K = 2, a decision tree, centroids only."""
         from sklearn.tree import DecisionTreeClassifier
 
-        from copacc.zoo.basic_decoders import CentroidDecoder
         from copacc.zoo.clustering import AgglomerativeClusterer
+        from copacc.zoo.decoders import CentroidDecoder
         from copacc.zoo.k_selection import FixedK
         return {"clusterer": AgglomerativeClusterer(), "k_selection": FixedK(2),
                 "classifier": DecisionTreeClassifier(random_state=0), "decoder": CentroidDecoder()}

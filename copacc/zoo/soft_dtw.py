@@ -1,7 +1,7 @@
 """Soft-DTW (Cuturi & Blondel 2017) and the soft-DTW divergence (Blondel et al. 2021) in torch.
 
 The differentiable alignment loss behind ``Cnn1dDecoder(loss="soft_dtw")``
-(:mod:`copacc.zoo.decoders`, which re-exports both functions). The hard minimum of the DTW recursion
+(:mod:`copacc.zoo.cnn_decoder`, which re-exports both functions). The hard minimum of the DTW recursion
 is replaced by ``softmin_gamma(a) = -gamma log sum exp(-a / gamma)``; the forward recursion and its
 analytic gradient run over anti-diagonals, vectorised over the batch, in float64.
 
@@ -133,7 +133,7 @@ def soft_dtw_divergence(x: torch.Tensor, y: torch.Tensor, gamma: float = SOFT_DT
     """Soft-DTW divergence ``sdtw(x, y) - (sdtw(x, x) + sdtw(y, y)) / 2`` (Blondel et al. 2021), (B,).
 
     Unlike plain soft-DTW it is zero for ``x == y`` and non-negative, so its minimiser is the
-    target itself; :class:`~copacc.zoo.decoders.Cnn1dDecoder` uses it (divided by the length) as its
+    target itself; :class:`~copacc.zoo.cnn_decoder.Cnn1dDecoder` uses it (divided by the length) as its
     ``"soft_dtw"`` loss. The three soft-DTW terms run as one batched recursion.
 
     Examples

@@ -30,7 +30,7 @@ Tags
 
 Examples
 --------
->>> from copacc.zoo.decoders import Cnn1dDecoder
+>>> from copacc.zoo.cnn_decoder import Cnn1dDecoder
 >>> class_tags(Cnn1dDecoder)["iterative"], class_tags(Cnn1dDecoder)["input"]
 (True, 'features+labels')
 >>> from sklearn.ensemble import RandomForestClassifier

@@ -26,8 +26,8 @@ from sklearn.preprocessing import StandardScaler
 
 import copacc.evaluate.protocol as proto
 from copacc.evaluate.protocol import ProtocolConfig, run_protocol
-from copacc.zoo.basic_decoders import RidgeDecoder
 from copacc.zoo.clustering import AgglomerativeClusterer
+from copacc.zoo.decoders import RidgeDecoder
 from copacc.zoo.end_to_end import RidgeProfile
 from copacc.zoo.k_selection import SilhouetteStability
 from copacc.zoo.pipeline import HybridProfilePredictor

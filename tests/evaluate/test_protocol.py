@@ -63,7 +63,7 @@ def test_same_seed_gives_identical_results(small_ds, small_es) -> None:
 
 def test_training_sees_no_test_event(small_es, monkeypatch) -> None:
     """A test that would fail if augmentation (or any fit) touched test data."""
-    import copacc.zoo.decoders as dec
+    import copacc.zoo.cnn_decoder as dec
 
     es, _ = small_es
     seen: list[np.ndarray] = []

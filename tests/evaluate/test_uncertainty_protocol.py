@@ -86,8 +86,8 @@ def test_a_model_without_a_distribution_has_no_score_keys_or_columns() -> None:
 def test_gpr_and_the_hybrid_get_every_score_key() -> None:
     from sklearn.ensemble import RandomForestClassifier
 
-    from copacc.zoo.basic_decoders import CentroidDecoder
     from copacc.zoo.clustering import AgglomerativeClusterer
+    from copacc.zoo.decoders import CentroidDecoder
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
     from copacc.zoo.probabilistic import GprProfile
@@ -114,8 +114,8 @@ def test_same_seed_same_scores_and_the_energy_draws_follow_the_seed() -> None:
 def test_oracle_labels_score_the_true_cluster_s_component(monkeypatch) -> None:
     from sklearn.ensemble import RandomForestClassifier
 
-    from copacc.zoo.basic_decoders import CentroidDecoder
     from copacc.zoo.clustering import AgglomerativeClusterer
+    from copacc.zoo.decoders import CentroidDecoder
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
     seen: list[Any] = []

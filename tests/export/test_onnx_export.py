@@ -11,8 +11,8 @@ from sklearn.ensemble import RandomForestClassifier
 from copacc.export.graph import OPSET, Graph
 from copacc.export.onnx_export import NotExportable, exportable, to_onnx
 from copacc.export.runtime import OnnxProfilePredictor
-from copacc.zoo.basic_decoders import CentroidDecoder
 from copacc.zoo.clustering import AgglomerativeClusterer
+from copacc.zoo.decoders import CentroidDecoder
 from copacc.zoo.k_selection import FixedK
 from copacc.zoo.pipeline import HybridProfilePredictor
 from copacc.zoo.registry import components

@@ -210,7 +210,7 @@ import json, sys
 import numpy as np
 from sklearn.ensemble import RandomForestClassifier
 from copacc.run.fleet import driver_task, population_task
-from copacc.zoo.basic_decoders import RidgeDecoder
+from copacc.zoo.decoders import RidgeDecoder
 from copacc.zoo.clustering import AgglomerativeClusterer
 from copacc.zoo.k_selection import FixedK
 from copacc.zoo.mlp_profile import MlpProfile

@@ -1,4 +1,4 @@
-"""Residual decoders (copacc.zoo.basic_decoders, copacc.zoo.decoders): the fit(X, R, labels) API,
+"""Residual decoders (copacc.zoo.decoders, copacc.zoo.cnn_decoder): the fit(X, R, labels) API,
 known answers of the light decoders, the CNN's learning, determinism, augmentation hygiene, monitor
 reports, input errors, soft-DTW, pickling, configs and scikit-learn's estimator checks.
 Small problems only (the file runs in well under 40 s)."""
@@ -20,10 +20,10 @@ from sklearn.base import clone
 from sklearn.exceptions import NotFittedError
 from sklearn.utils.estimator_checks import check_estimator
 
-import copacc.zoo.decoders as decoders
+import copacc.zoo.cnn_decoder as decoders
 from copacc.zoo.augment import augment_residuals
-from copacc.zoo.basic_decoders import CentroidDecoder, KnnDecoder, MlpDecoder, RidgeDecoder
-from copacc.zoo.decoders import Cnn1dDecoder
+from copacc.zoo.cnn_decoder import Cnn1dDecoder
+from copacc.zoo.decoders import CentroidDecoder, KnnDecoder, MlpDecoder, RidgeDecoder
 from copacc.zoo.gp_decoder import GprDecoder
 from copacc.zoo.monitor import monitoring
 from copacc.zoo.soft_dtw import soft_dtw, soft_dtw_divergence
@@ -140,7 +140,7 @@ def test_api_labels_optional_1d_targets_unknown_labels(dec) -> None:
 
 def test_the_light_decoders_module_is_torch_free_and_the_cnn_module_holds_only_the_cnn() -> None:
     assert decoders.__all__ == ["Cnn1dDecoder"] and not hasattr(decoders, "CentroidDecoder")
-    code = ("import sys, copacc.zoo.basic_decoders, copacc.zoo.classifiers; "
+    code = ("import sys, copacc.zoo.decoders, copacc.zoo.classifiers; "
             "bad = [m for m in ('torch', 'sktime') if m in sys.modules]; assert not bad, bad")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
 
@@ -505,3 +505,21 @@ def test_pickle_round_trip_predicts_identically(dumps) -> None:
     back = pickle.loads(dumps(dec))
     np.testing.assert_array_equal(back.predict(X, lab), dec.predict(X, lab))
     assert back.get_params() == dec.get_params() and back.n_epochs_ == dec.n_epochs_
+
+
+@pytest.mark.parametrize(("cls_path", "old_module"), [
+    ("copacc.zoo.decoders.RidgeDecoder", "copacc.zoo.basic_decoders"),
+    ("copacc.zoo.decoders.MlpDecoder", "copacc.zoo.basic_decoders"),
+    ("copacc.zoo.cnn_decoder.Cnn1dDecoder", "copacc.zoo.decoders"),
+])
+def test_a_model_pickled_under_the_old_module_names_loads(cls_path: str, old_module: str) -> None:
+    """Models logged before the rename (basic_decoders -> decoders, decoders -> cnn_decoder) name the old
+    modules in their pickles; they load as the same classes."""
+    import importlib
+    import pickle
+    module, name = cls_path.rsplit(".", 1)
+    cls = getattr(importlib.import_module(module), name)
+    blob = pickle.dumps(cls(), protocol=0)                      # text protocol: module names end in a newline
+    old = blob.replace(f"c{module}\n{name}\n".encode(), f"c{old_module}\n{name}\n".encode())
+    assert old != blob
+    assert type(pickle.loads(old)) is cls

@@ -7,8 +7,8 @@ import pytest
 from sklearn.base import clone
 from sklearn.ensemble import RandomForestClassifier
 
-from copacc.zoo.basic_decoders import CentroidDecoder
 from copacc.zoo.clustering import AgglomerativeClusterer
+from copacc.zoo.decoders import CentroidDecoder
 from copacc.zoo.k_selection import BestSilhouette, FixedK, SilhouetteStability, stability_rule
 from copacc.zoo.pipeline import HybridProfilePredictor
 
@@ -95,8 +95,8 @@ def test_predicted_train_labels_keep_clusters_the_classifier_never_predicts() ->
     every cluster (oracle labels, or a test event put there): those events keep their true label."""
     from sklearn.dummy import DummyClassifier
 
-    from copacc.zoo.basic_decoders import RidgeDecoder
     from copacc.zoo.clustering import AgglomerativeClusterer
+    from copacc.zoo.decoders import RidgeDecoder
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
     rng = np.random.default_rng(0)
@@ -124,7 +124,7 @@ def test_k_selection_varies_the_pipeline_s_clusterer() -> None:
 # ------------------------------------------------------------------------------ soft prediction
 
 def test_soft_prediction_is_the_probability_weighted_mixture_of_the_clusters() -> None:
-    from copacc.zoo.basic_decoders import RidgeDecoder
+    from copacc.zoo.decoders import RidgeDecoder
     X, A, y = synthetic()
     hard = _hybrid(decoder=RidgeDecoder()).fit(X, A)
     soft = clone(hard).set_params(prediction="soft").fit(X, A)

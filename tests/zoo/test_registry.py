@@ -112,7 +112,7 @@ def test_experiment_file_composes_and_only_overrides(name: str) -> None:
 
 
 def test_experiment_swaps_reach_the_model() -> None:
-    from copacc.zoo.basic_decoders import CentroidDecoder
+    from copacc.zoo.decoders import CentroidDecoder
     from copacc.zoo.probabilistic import GprProfile
     assert isinstance(instantiate(_compose(["experiment=ablation/no_decoder"]).model).decoder, CentroidDecoder)
     assert isinstance(instantiate(_compose(["experiment=baseline/gpr"]).model), GprProfile)
@@ -130,8 +130,8 @@ def smoke_es(small_es):
 def _pipeline_with(c: Component):
     from sklearn.ensemble import RandomForestClassifier
 
-    from copacc.zoo.basic_decoders import CentroidDecoder
     from copacc.zoo.clustering import AgglomerativeClusterer
+    from copacc.zoo.decoders import CentroidDecoder
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
     # K = 2 under a clusterer: on the small twin average linkage isolates one outlier at K = 3 (sizes 19 / 1

@@ -169,8 +169,8 @@ def test_gmr_distribution_is_the_conditional_mixture() -> None:
 def _hybrid(classifier=None, decoder=None, **kw):
     from sklearn.ensemble import RandomForestClassifier
 
-    from copacc.zoo.basic_decoders import RidgeDecoder
     from copacc.zoo.clustering import AgglomerativeClusterer
+    from copacc.zoo.decoders import RidgeDecoder
     from copacc.zoo.k_selection import FixedK
     from copacc.zoo.pipeline import HybridProfilePredictor
     return HybridProfilePredictor(AgglomerativeClusterer(), FixedK(2),
@@ -285,8 +285,8 @@ def _n_peaks(d: ProfileDistribution, m: int, point: int) -> int:
 
 @pytest.fixture(scope="module")
 def bimodal_models():
-    from copacc.zoo.basic_decoders import CentroidDecoder
     from copacc.zoo.classifiers import ScaledLogisticRegression
+    from copacc.zoo.decoders import CentroidDecoder
     from copacc.zoo.mlp_profile import MlpProfile
     from copacc.zoo.probabilistic import GmrProfile, GprProfile
     X, A, bump, Xt = _bimodal()

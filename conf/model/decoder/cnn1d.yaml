@@ -1,5 +1,5 @@
-# The context-conditioned 1D-CNN residual decoder (copacc.zoo.decoders.Cnn1dDecoder)
-_target_: copacc.zoo.decoders.Cnn1dDecoder
+# The context-conditioned 1D-CNN residual decoder (copacc.zoo.cnn_decoder.Cnn1dDecoder)
+_target_: copacc.zoo.cnn_decoder.Cnn1dDecoder
 _convert_: all
 embedding_dim: 8
 hidden: 128

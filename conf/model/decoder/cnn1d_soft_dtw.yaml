@@ -1,5 +1,5 @@
 # The 1D-CNN residual decoder trained with the soft-DTW divergence (~1.5 s/epoch on 107 events: a shorter budget keeps a fit under ~40 s)
-_target_: copacc.zoo.decoders.Cnn1dDecoder
+_target_: copacc.zoo.cnn_decoder.Cnn1dDecoder
 _convert_: all
 embedding_dim: 8
 hidden: 128

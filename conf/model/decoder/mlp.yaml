@@ -1,5 +1,5 @@
-# scikit-learn MLP residual decoder on [standardised context, one-hot label] (copacc.zoo.basic_decoders.MlpDecoder)
-_target_: copacc.zoo.basic_decoders.MlpDecoder
+# scikit-learn MLP residual decoder on [standardised context, one-hot label] (copacc.zoo.decoders.MlpDecoder)
+_target_: copacc.zoo.decoders.MlpDecoder
 _convert_: all
 hidden_layer_sizes: [64]
 alpha: 0.001

@@ -1,2 +1,2 @@
 # Centroid only: the paper's baseline without the residual decoder (a zero residual)
-_target_: copacc.zoo.basic_decoders.CentroidDecoder
+_target_: copacc.zoo.decoders.CentroidDecoder
