@@ -1,6 +1,6 @@
-# Overtake detector without a lane channel: yaw rate + speed + radar (copacc.detect.detectors.KinematicDetector)
+# Overtake detector without a lane channel: yaw rate + speed + radar (copacc.detect.kinematic.KinematicDetector)
 # Needs speed, yaw_rate, target_valid, target_distance (target_rel_speed, turn_signal, road_curvature optional).
-_target_: copacc.detect.detectors.KinematicDetector
+_target_: copacc.detect.kinematic.KinematicDetector
 lane_width_m: 3.5        # lane width (m): a lane change shifts the integrated lateral displacement by about this
 min_shift_frac: 0.6      # a lane change moves at least 60 % of a lane width ...
 max_change_s: 14.0       # ... within 14 s (naturalistic lane changes last up to ~14 s); longer fitted durations are rejected

@@ -1,6 +1,6 @@
-# Rule-based overtake detector on the camera lane channel (copacc.detect.detectors.LaneDetector)
+# Rule-based overtake detector on the camera lane channel (copacc.detect.lane.LaneDetector)
 # Needs speed, lane_id, lane_offset, target_valid, target_distance (target_rel_speed, turn_signal optional).
-_target_: copacc.detect.detectors.LaneDetector
+_target_: copacc.detect.lane.LaneDetector
 lane_width_m: 3.5        # lane width (m): lateral position y = lane_id * lane_width_m + lane_offset
 min_shift_frac: 0.6      # a lane change moves at least 60 % of a lane width ...
 max_change_s: 14.0       # ... within 14 s (naturalistic lane changes last up to ~14 s); longer fitted durations are rejected

@@ -47,7 +47,6 @@ OVER_LIMIT: dict[str, str] = {
     "data/twin/simulate.py::simulate_batch": "the NumPy step loop: phase transitions, the wish, the override "
                                              "and the pedals switch ~40 state arrays at once",
     # -- one concept each, a little past the mark ------------------------------------------------------
-    "detect/detectors.py": "to split: the lane and the kinematic detector share one base of 200 lines",
     "evaluate/statistics.py": "the leaderboard's statistics: intervals, paired tests, Holm, ranks, Friedman",
     "evaluate/protocol.py": "the two protocols (paper split, repeated CV): splits, fits, nested classifier CV, result",
     "tracking/runs.py": "MLflow runs: start, end, find; params, metrics, tags, datasets",

@@ -12,7 +12,7 @@ pipeline on detected vs annotated events (``downstream=true``), all logged to ML
 
 * ``annotations.csv`` — trip, event, t0, t_end, direction, confidence, lane_change_s, t_end_rule
   (``return``: the event ends at the start of the return; ``pass``: the ego stayed in the passing lane
-  and the event ends when the lead was passed, see :mod:`copacc.detect.detectors`). The EventSet build
+  and the event ends when the lead was passed, see :mod:`copacc.detect.base`). The EventSet build
   takes it like a hand-made one.
 * ``lane_changes.csv`` — every lane change the detector found (the detectors' ``lane_changes_``):
   trip, change, t_start, t_end, duration_s, direction, shift_m, used_in_event, role (out / return)
@@ -77,9 +77,9 @@ class FolderDetection:
     Attributes
     ----------
     annotations : DataFrame
-        The overtakes, annotation format (see :data:`copacc.detect.detectors.EVENT_COLUMNS`).
+        The overtakes, annotation format (see :data:`copacc.detect.base.EVENT_COLUMNS`).
     lane_changes : DataFrame
-        Every lane change found (:data:`copacc.detect.detectors.LANE_CHANGE_COLUMNS`).
+        Every lane change found (:data:`copacc.detect.base.LANE_CHANGE_COLUMNS`).
     skipped : DataFrame
         Trips that could not be used: trip, file, reason.
     ignored : list of Path
@@ -164,7 +164,7 @@ def detect_logs(log_dir: str | Path, detector: Any, channel_map: Any = None, bui
 
     from copacc.data.build import BuildConfig, read_log
     from copacc.data.ingest.sync import synchronise
-    from copacc.detect.detectors import EVENT_COLUMNS, LANE_CHANGE_COLUMNS
+    from copacc.detect.base import EVENT_COLUMNS, LANE_CHANGE_COLUMNS
 
     build = BuildConfig() if build is None else build
     if not isinstance(build, BuildConfig):

@@ -102,7 +102,7 @@ def measure_dataset(root: Path, progress: bool = False) -> dict[str, float]:
 
     from copacc.data.build import BuildConfig, read_log
     from copacc.data.ingest.sync import synchronise
-    from copacc.detect.detectors import LaneDetector
+    from copacc.detect.lane import LaneDetector
 
     root = Path(root)
     trips = pd.read_csv(root / "trips.csv")

@@ -1,4 +1,4 @@
-"""Overtake detectors: rule-based, from the lane channel or from vehicle kinematics alone.
+"""What both overtake detectors share: the rules, the lane-change fit and the pairing into overtakes.
 
 Both detectors read a synchronised frame (:class:`copacc.data.ingest.sync.SyncFrame`) and return
 events in the annotation format (``t0``, ``t_end``, plus ``direction``, ``confidence``,
@@ -66,26 +66,24 @@ Attributes set by ``detect``
 ``report_`` : list of (float, float)
     Lane-channel drop-outs too long to bridge (:class:`LaneDetector`; empty for the kinematic one).
 
+The detectors themselves: :class:`copacc.detect.lane.LaneDetector` and
+:class:`copacc.detect.kinematic.KinematicDetector`; this module holds what they share (the lane-change
+fit, the pairing into overtakes, the output columns).
+
 Examples
 --------
->>> d = LaneDetector()
->>> d.required_channels()
-('speed', 'lane_id', 'lane_offset', 'target_valid', 'target_distance')
+>>> round(S20, 4)                 # the quintic reaches 20 % of the shift at 32.66 % of its duration
+0.3266
 """
 
 from __future__ import annotations
 
-import logging
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
-from scipy.ndimage import median_filter, uniform_filter1d
 
-__all__ = ["DetectorError", "LaneDetector", "KinematicDetector", "S20", "lane_change_start", "LANE_CHANGE_COLUMNS",
-           "EVENT_COLUMNS"]
-
-_log = logging.getLogger(__name__)
+__all__ = ["BaseDetector", "DetectorError", "S20", "lane_change_start", "LANE_CHANGE_COLUMNS", "EVENT_COLUMNS"]
 
 #: Normalised time at which the quintic 10 s^3 - 15 s^4 + 6 s^5 reaches 0.2.
 S20 = 0.32660
@@ -129,7 +127,7 @@ class _Change:
     role: str = ""
 
 
-class _BaseDetector:
+class BaseDetector:
     """Shared logic: lane changes from a lateral position, pairing into overtakes."""
 
     def __init__(self, lane_width_m: float, min_shift_frac: float, max_change_s: float, level_s: float,
@@ -332,199 +330,3 @@ class _BaseDetector:
         df = pd.DataFrame(rows, columns=list(LANE_CHANGE_COLUMNS))
         df["used_in_event"] = df["used_in_event"].astype("Int64")
         return df
-
-
-class LaneDetector(_BaseDetector):
-    """Rule-based detector on the camera's lane channel (see module docstring for the rules).
-
-    Parameters
-    ----------
-    lane_width_m : float
-        Lane width (m).
-    min_shift_frac : float
-        Minimum lateral shift of a lane change, as a fraction of the lane width.
-    max_change_s : float
-        Longest lane change (s): the window of the displacement peaks, and the longest fitted
-        duration accepted (longer fits are rejected).
-    level_s : float
-        Median filter length for the lateral position (s).
-    max_pass_s : float
-        Longest passing phase (s) between the change out and the return.
-    target_window_s : float
-        A radar target must be in the ego lane within this long before t0 (s).
-    target_range_m : float
-        ... and closer than this (m).
-    min_gain_frac : float
-        ... and the ego must gain this fraction of its gap on it before returning (0: no check).
-    max_dropout_s : float
-        Bridging limit (s): a run of missing lane samples (``lane_id`` or ``lane_offset`` NaN) up to
-        this long is bridged by linear interpolation of the lateral position (events overlapping it
-        get confidence x 0.7); a longer drop-out is not bridged: the position is held, a lane
-        change touching it is rejected, and the drop-out is listed in ``report_``.
-    min_change_s : float
-        Shortest fitted lane-change duration accepted (s); shorter fits are rejected (a step of
-        the lane index without the lateral motion of a lane change).
-    pass_margin_m : float
-        Without a return (the ego stays in the passing lane): the event ends when the ground gained on
-        the lead reaches its gap plus this (m); see the module docstring, rule 3b.
-    """
-
-    def __init__(self, lane_width_m: float = 3.5, min_shift_frac: float = 0.6, max_change_s: float = 14.0,
-                 level_s: float = 1.0, max_pass_s: float = 90.0, target_window_s: float = 3.0,
-                 target_range_m: float = 200.0, min_gain_frac: float = 0.5, max_dropout_s: float = 2.0,
-                 min_change_s: float = 1.0, pass_margin_m: float = 20.0) -> None:
-        super().__init__(lane_width_m, min_shift_frac, max_change_s, level_s, max_pass_s, target_window_s,
-                         target_range_m, min_gain_frac, min_change_s, pass_margin_m)
-        self.max_dropout_s = max_dropout_s
-
-    def required_channels(self) -> tuple[str, ...]:
-        return ("speed", "lane_id", "lane_offset", "target_valid", "target_distance")
-
-    def _hint(self, missing: list[str]) -> str:
-        lane = [c for c in ("lane_id", "lane_offset") if c in missing]
-        if lane == ["lane_id"]:
-            return ("the log has lane_offset but no lane_id: the lateral position is lane_id * lane_width_m + "
-                    "lane_offset, so map the lane index as lane_id (a channel map can derive it from the "
-                    "lane-relative offset: derive: lane_index), or use KinematicDetector (yaw rate + radar)")
-        if lane == ["lane_offset"]:
-            return ("the log has lane_id but no lane_offset: the lane index alone shows no lateral motion to "
-                    "fit the start of a lane change; map the offset within the lane as lane_offset, or use "
-                    "KinematicDetector (yaw rate + radar)")
-        if lane:
-            return "without a lane channel use KinematicDetector (yaw rate + radar)"
-        return "map them in the channel map"
-
-    def _diagnose(self, t: np.ndarray, data: dict[str, np.ndarray], trip: str, source: str) -> None:
-        lid = np.asarray(data["lane_id"], float)
-        fin = lid[np.isfinite(lid)]
-        if fin.size == 0 or not np.isfinite(data["lane_offset"]).any():
-            empty = "lane_id" if fin.size == 0 else "lane_offset"
-            raise DetectorError(f"{source}: {empty} has no finite sample (trip {trip!r}); "
-                                "check the channel map, or use KinematicDetector (yaw rate + radar)")
-        if np.all(fin == fin[0]):
-            _log.warning("lane_id never changes in %s (trip %r, constant %g over %.0f s): is the channel mapped "
-                         "right? Without a change of lane_id no lane change (and no overtake) can be found",
-                         source, trip, fin[0], float(t[-1] - t[0]) if len(t) else 0.0)
-
-    def lateral_position(self, t: np.ndarray, data: dict[str, np.ndarray]) -> tuple[np.ndarray, list[tuple[float, float]]]:
-        y = data["lane_id"] * self.lane_width_m + data["lane_offset"]
-        bad = ~np.isfinite(y)
-        bridged, self.report_ = [], []
-        if bad.all():
-            raise DetectorError("LaneDetector: lane_id * lane_width_m + lane_offset has no finite sample "
-                                "(lane_id and lane_offset are never valid at the same time)")
-        if bad.any():
-            edges = np.flatnonzero(np.diff(np.concatenate([[0], bad.astype(int), [0]])))
-            for a, b in zip(edges[::2], edges[1::2]):
-                ta, tb = float(t[max(a - 1, 0)]), float(t[min(b, len(t) - 1)])
-                (bridged if tb - ta <= self.max_dropout_s else self.report_).append((ta, tb))
-            good = ~bad
-            y = np.interp(t, t[good], y[good])
-            for ta, tb in self.report_:        # long drop-outs: hold the last level, detect nothing inside
-                m = (t > ta) & (t < tb)
-                y[m] = y[np.searchsorted(t, ta)]
-        # crossing a lane marking, lane_id (nearest neighbour) and lane_offset (interpolated) switch at
-        # slightly different samples: a one-sample spike of a lane width, removed by a 5-sample median
-        return median_filter(y, size=5, mode="nearest"), bridged
-
-
-class KinematicDetector(_BaseDetector):
-    """Detector without a lane channel: lateral displacement from yaw rate and speed (see module docstring).
-
-    Parameters
-    ----------
-    highpass_s : float
-        Window of the high-pass applied to the heading (s).
-    heading_filter : {"median", "mean"}
-        The high-pass subtracts the running median (robust to the one-signed heading pulse of a
-        lane change; default) or the moving average (earlier versions, ``highpass_s = 120``).
-    curvature_window_s : float
-        Running-median window that removes the road's yaw rate (s; 0: off).
-    use_map_curvature : bool
-        Subtract ``speed * road_curvature`` where the log has the map channel.
-    min_change_s : float
-        Shortest fitted lane-change duration accepted (s).
-    max_change_s : float
-        Longest lane change (s): the window of the displacement peaks, and the longest fitted
-        duration accepted (a slow heading drift fits as a 15-25 s "lane change" and is rejected).
-    (others as :class:`LaneDetector`)
-    """
-
-    def __init__(self, lane_width_m: float = 3.5, min_shift_frac: float = 0.6, max_change_s: float = 14.0,
-                 level_s: float = 1.0, max_pass_s: float = 90.0, target_window_s: float = 3.0,
-                 target_range_m: float = 200.0, min_gain_frac: float = 0.5, highpass_s: float = 40.0,
-                 curvature_window_s: float = 30.0, use_map_curvature: bool = True,
-                 heading_filter: str = "median", min_change_s: float = 2.0, pass_margin_m: float = 20.0) -> None:
-        super().__init__(lane_width_m, min_shift_frac, max_change_s, level_s, max_pass_s, target_window_s,
-                         target_range_m, min_gain_frac, min_change_s, pass_margin_m)
-        self.highpass_s = highpass_s
-        self.curvature_window_s = curvature_window_s
-        self.use_map_curvature = use_map_curvature
-        self.heading_filter = heading_filter
-
-    def _check(self, data: dict[str, np.ndarray], source: str) -> None:
-        if self.heading_filter not in ("median", "mean"):     # checked when used: __init__ only stores
-            raise DetectorError(f"KinematicDetector: heading_filter = {self.heading_filter!r} is invalid: "
-                                f"expected 'median' or 'mean' (detector.heading_filter)")
-        super()._check(data, source)
-
-    def required_channels(self) -> tuple[str, ...]:
-        return ("speed", "yaw_rate", "target_valid", "target_distance")
-
-    def _hint(self, missing: list[str]) -> str:
-        return "map them in the channel map (yaw_rate: the IMU or ESC yaw rate)"
-
-    @staticmethod
-    def _running_median(x: np.ndarray, dt: float, window_s: float) -> np.ndarray:
-        """Running median over ``window_s``, computed on a 5 Hz decimation (fast, same shape)."""
-        step = max(1, int(round(0.2 / dt)))
-        n = len(x) // step * step
-        if n < 3 * step:
-            return np.full_like(x, np.median(x) if len(x) else 0.0)
-        coarse = x[:n].reshape(-1, step).mean(axis=1)
-        w = max(3, int(round(window_s / (step * dt))) | 1)
-        med = median_filter(coarse, size=w, mode="nearest")
-        return np.interp(np.arange(len(x)), np.arange(len(med)) * step + (step - 1) / 2, med)
-
-    def _aligned_map(self, dt: float, v: np.ndarray, yr: np.ndarray, kappa: np.ndarray) -> np.ndarray:
-        """The map's curvature shifted along the road by the offset (+-40 m) that best explains the yaw rate."""
-        dist = np.cumsum(v) * dt
-        ok = np.isfinite(kappa)
-        k0 = np.where(ok, kappa, 0.0)
-        best, best_err = k0, np.inf
-        for shift in np.arange(-40.0, 40.1, 2.0):
-            k = np.interp(dist + shift, dist, k0)
-            err = float(np.sum(((yr - v * k) ** 2)[ok]))
-            if err < best_err:
-                best, best_err = k, err
-        return np.where(ok, best, np.nan)
-
-    def road_yaw_rate(self, t: np.ndarray, data: dict[str, np.ndarray]) -> np.ndarray:
-        """The road's own yaw rate (rad/s): ``speed * road_curvature`` where the map has it (aligned along
-        the road), elsewhere a running median of the yaw rate; then the running median of what remains."""
-        dt = float(np.median(np.diff(t)))
-        v = np.nan_to_num(data["speed"])
-        yr = np.nan_to_num(data["yaw_rate"] - np.nanmedian(data["yaw_rate"]))
-        cw = self.curvature_window_s
-        med = self._running_median(yr, dt, cw) if cw > 0 else np.zeros_like(yr)
-        if self.use_map_curvature and "road_curvature" in data and np.isfinite(data["road_curvature"]).any():
-            kappa = self._aligned_map(dt, v, yr, np.asarray(data["road_curvature"], float))
-            road = np.where(np.isfinite(kappa), v * np.nan_to_num(kappa), med)
-            if self.curvature_window_s > 0:
-                road = road + self._running_median(yr - road, dt, cw)
-            return road
-        return med
-
-    def lateral_position(self, t: np.ndarray, data: dict[str, np.ndarray]) -> tuple[np.ndarray, list[tuple[float, float]]]:
-        dt = float(np.median(np.diff(t)))
-        n = max(3, int(self.highpass_s / dt))
-        yr = np.nan_to_num(data["yaw_rate"] - np.nanmedian(data["yaw_rate"])) - self.road_yaw_rate(t, data)
-        psi = np.cumsum(yr) * dt
-        if self.heading_filter == "median":      # robust to the one-signed heading pulses of lane changes
-            psi = psi - self._running_median(psi, dt, self.highpass_s)
-        else:
-            psi = psi - uniform_filter1d(psi, n, mode="nearest")
-        vy = np.nan_to_num(data["speed"]) * psi
-        y = np.cumsum(vy) * dt             # drifts slowly; only differences over max_change_s are used
-        self.report_ = []
-        return y, []
