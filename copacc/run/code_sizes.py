@@ -51,9 +51,7 @@ OVER_LIMIT: dict[str, str] = {
     "evaluate/protocol.py": "the two protocols (paper split, repeated CV): splits, fits, nested classifier CV, result",
     "tracking/runs.py": "MLflow runs: start, end, find; params, metrics, tags, datasets",
     "run/predict.py": "the prediction task: model loading, compatibility check, scoring, summary, tracking",
-    "zoo/decoders.py": "to split: the decoder contract and four light decoders",
     "zoo/k_selection.py": "the K selectors: silhouette stability, best silhouette, BIC, gap, fixed",
-    "zoo/classifiers.py": "to split: the scaled classifiers and the MiniRocket window classifier",
     "zoo/probabilistic.py": "the two probabilistic baselines (GPR, GMR) on shared PCA scores",
 }
 

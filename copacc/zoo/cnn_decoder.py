@@ -50,7 +50,7 @@ from sklearn.preprocessing import StandardScaler
 from torch import nn
 
 from copacc.zoo.augment import augment_residuals  # looked up here at call time (tests spy on it)
-from copacc.zoo.decoders import BaseResidualDecoder
+from copacc.zoo.decoder_base import BaseResidualDecoder
 from copacc.zoo.soft_dtw import SOFT_DTW_GAMMA, soft_dtw_divergence
 from copacc.zoo.torch_loop import sgd_epoch, torch_fit_session, torch_threads, train_early_stopping
 

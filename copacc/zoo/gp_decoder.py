@@ -31,7 +31,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from copacc.zoo._params import check_int_param, check_random_state_param
-from copacc.zoo.decoders import BaseResidualDecoder, _one_hot
+from copacc.zoo.decoder_base import BaseResidualDecoder, _one_hot
 from copacc.zoo.probabilistic import GprProfile
 
 __all__ = ["GprDecoder"]

@@ -17,12 +17,8 @@ from sklearn.utils.estimator_checks import check_estimator
 from threadpoolctl import threadpool_limits
 
 from copacc.zoo.base import input_kind
-from copacc.zoo.classifiers import (
-    ScaledKNeighborsClassifier,
-    ScaledLogisticRegression,
-    WindowRocketClassifier,
-    fill_window_gaps,
-)
+from copacc.zoo.classifiers import ScaledKNeighborsClassifier, ScaledLogisticRegression
+from copacc.zoo.window_classifiers import WindowRocketClassifier, fill_window_gaps
 from tests.conftest import ROOT
 
 CONFIGS = sorted((ROOT / "conf" / "model" / "classifier").glob("*.yaml"))
@@ -198,3 +194,12 @@ def test_window_classifier_refuses_windows_of_another_shape() -> None:
         clf.predict(W[:, :, :50])
     with pytest.raises(ValueError, match="2-D"):
         clf.predict_proba(W[:, 0])
+
+
+def test_a_window_classifier_pickled_under_its_old_module_loads() -> None:
+    """Models logged before the split name copacc.zoo.classifiers in their pickles; they load as the same class."""
+    import pickle
+    blob = pickle.dumps(WindowRocketClassifier(), protocol=0)      # text protocol: module names end in a newline
+    old = blob.replace(b"ccopacc.zoo.window_classifiers\nWindowRocketClassifier\n",
+                       b"ccopacc.zoo.classifiers\nWindowRocketClassifier\n")
+    assert old != blob and type(pickle.loads(old)) is WindowRocketClassifier

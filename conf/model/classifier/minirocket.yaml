@@ -1,5 +1,5 @@
 # Raw-signal classifier: MiniRocket features of the pre-manoeuvre context windows (N, 8, 251) + logistic regression
-_target_: copacc.zoo.classifiers.WindowRocketClassifier
+_target_: copacc.zoo.window_classifiers.WindowRocketClassifier
 n_kernels: 10000
 variant: minirocket
 head: logistic
