@@ -109,8 +109,8 @@ class MlflowSweepCallback(Callback):
         # Hydra's sweeper raises at the end of a sweep with a failed job, before on_multirun_end:
         # the summary then runs at interpreter exit
         atexit.register(self._finish)
-        _log.info("sweep of %s job(s): MLflow parent run %s in experiment %r (store %s), sweep id %s", n_jobs or "?",
-                  self._parent.run_id, experiment, tracking.store_label(), sweep_id)
+        _log.info("sweep of %s job(s): MLflow parent run %s in experiment %r (store %s), sweep id %s, folder %s",
+                  n_jobs or "?", self._parent.run_id, experiment, tracking.store_label(), sweep_id, sweep_dir)
 
     def _catch_signals(self) -> None:
         """SIGTERM / SIGINT: remember the signal (the parent ends KILLED), then stop the sweep as Python would."""
@@ -128,12 +128,13 @@ class MlflowSweepCallback(Callback):
             self._old_handlers = {}
 
     def on_multirun_end(self, config: DictConfig, **kwargs: Any) -> None:
-        self._finish()
+        if self._finish() not in (None, "FINISHED"):
+            raise SystemExit(1)        # a job failed or never ran: said in the summary, no traceback after it
 
-    def _finish(self) -> None:
-        """Summarise the sweep on its parent and end it (once)."""
+    def _finish(self) -> str | None:
+        """Summarise the sweep on its parent and end it (once); the parent's status (None: nothing to end)."""
         if self._parent is None:
-            return
+            return None
         parent, self._parent = self._parent, None
         for s, h in self._old_handlers.items():
             signal.signal(s, h)
@@ -141,5 +142,11 @@ class MlflowSweepCallback(Callback):
         from copacc.tracking import received_signal
         # a job in this process (basic launcher) that caught the signal itself: the sweep was interrupted too
         interrupted = self._signal or received_signal()
-        for line in finish_sweep(parent, self._sweep_dir, time.perf_counter() - self._t0, interrupted=interrupted):
+        end = finish_sweep(parent, self._sweep_dir, time.perf_counter() - self._t0, interrupted=interrupted)
+        for line in end.lines:
             _log.info("%s", line)
+        from copacc import tracking
+        exp_id = tracking.find_run(parent.run_id).info.experiment_id
+        _log.info("sweep: compare the runs in the MLflow UI: %s", tracking.ui_command())
+        _log.info("sweep: then %s", tracking.ui_url(exp_id))
+        return end.status

@@ -79,7 +79,9 @@ def _report(metrics: dict[str, float], protocol: str, run_id: str, experiment: s
         con.print("time (s): " + ", ".join(f"{k} {v:.1f}" for k, v in timings.items()))
     note = " (reused: identical configuration, seed, data and code; reuse=false trains again)" if reused else ""
     con.print(f"MLflow run {run_id} in experiment {experiment!r}{note}; store {tracking.store_label()}; "
-              f"open the UI with:\n  {tracking.ui_command()}")
+              "open the UI with (one line):")
+    con.print(tracking.ui_command(), soft_wrap=True, markup=False, highlight=False)   # never wrapped: it runs as pasted
+    con.print(f"then {tracking.ui_url(tracking.find_run(run_id).info.experiment_id, run_id)}", soft_wrap=True)
 
 
 def _identity() -> tuple[str, dict[str, str]]:
@@ -99,8 +101,8 @@ def main(cfg: DictConfig) -> float:
     """Entry point (``copacc-train`` / ``python -m copacc.cli.train``).
 
     A single run exits with status 2 and the message on bad input; under ``--multirun`` a job's
-    error is recorded (a FAILED child run and a job record) and raised to Hydra, which runs the
-    other jobs.
+    error is recorded (a FAILED child run, a job record and its console line), the other jobs run,
+    and the sweep exits with status 1 after its summary (:class:`copacc.cli.callbacks.MlflowSweepCallback`).
     """
     from copacc.run.train import fit_and_log
     from copacc.tracking import RunTerminated, signals_as_exceptions
@@ -126,6 +128,7 @@ def main(cfg: DictConfig) -> float:
                   parent.experiment, cfg.experiment_name)
         cfg.experiment_name = parent.experiment
     t0 = time.perf_counter()
+    seed = int(cfg.seed)
     try:
         with signals_as_exceptions():
             out = fit_and_log(cfg, run_dir, parent_run_id=None if parent is None else parent.run_id,
@@ -133,12 +136,17 @@ def main(cfg: DictConfig) -> float:
     except BaseException as err:
         killed = isinstance(err, (RunTerminated, KeyboardInterrupt))
         rec = sweep.JobRecord(int(hc.job.num), "", "KILLED" if killed else "FAILED", label, time.perf_counter() - t0,
-                              error=f"{type(err).__name__}: {err}"[:2000], overrides=" ".join(hc.overrides.task))
+                              error=f"{type(err).__name__}: {err}"[:2000], overrides=" ".join(hc.overrides.task),
+                              seed=seed)
         sweep.write_job_record(hc.sweep.dir, rec)
         _log.error("%s", sweep.job_line(rec, parent.n_jobs if parent else None, HEADLINE))
-        raise
+        if killed or not isinstance(err, Exception):
+            raise              # a signal stops the sweep
+        # a failed job is recorded (its child run FAILED, its line, the sweep's summary and exit status 1):
+        # raising it too would only repeat it as a traceback after the summary
+        return float("nan")
     rec = sweep.JobRecord(int(hc.job.num), out.run_id, "REUSED" if out.reused else "FINISHED", label, out.seconds,
-                          metric=out.metrics.get(HEADLINE), overrides=" ".join(hc.overrides.task))
+                          metric=out.metrics.get(HEADLINE), overrides=" ".join(hc.overrides.task), seed=seed)
     sweep.write_job_record(hc.sweep.dir, rec)
     _log.info("%s", sweep.job_line(rec, parent.n_jobs if parent else None, HEADLINE))
     return float(out.metrics.get(HEADLINE, np.nan))

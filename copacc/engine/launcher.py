@@ -270,7 +270,7 @@ class DaskLauncher(Launcher):
         state = Singleton.get_state()
         for i, overrides in enumerate(job_overrides):
             num = initial_job_idx + i
-            _log.info("\t#%d : %s", num, " ".join(filter_overrides(overrides)))
+            _log.debug("\t#%d : %s", num, " ".join(filter_overrides(overrides)))    # the app prints its own job lines
             try:
                 cfg = self._compose(num, overrides)
             except Exception as err:  # noqa: BLE001 - this job's config does not compose: it fails, the others run
@@ -299,8 +299,8 @@ def _collect(fut: Any, job: _Job) -> JobReturn:
     if tb is not None:
         ret._return_value.__cause__ = RemoteTraceback(tb)
         _log.warning("job #%d FAILED: %s: %s", job.num, type(ret._return_value).__name__, ret._return_value)
-    else:
-        _log.info("job #%d %s", job.num, ret.status.name)
+    else:      # the job returned; how it went is the app's to say (copacc's train prints one line per job)
+        _log.debug("job #%d %s", job.num, ret.status.name)
     return ret
 
 

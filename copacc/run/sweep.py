@@ -21,8 +21,11 @@ Examples
 --------
 >>> count_jobs(["model=hybrid,gpr,mlp", "seed=0,1", "progress=false"])
 6
->>> job_line(JobRecord(3, "abc", "FINISHED", "paper", 12.3, metric=0.0686), 6, "test/override/mse")
-'[4/6] FINISHED paper — test/override/mse = 0.0686 (12 s)'
+>>> job_line(JobRecord(3, "abc", "FINISHED", "paper", 12.3, metric=0.0686, seed=1), 6, "test/override/mse")
+'[4/6] FINISHED paper · seed 1 — test/override/mse = 0.0686 (12 s)'
+
+Jobs are numbered from 1 on the console and in the parent's ``failed_jobs`` (``[4/6]`` is Hydra's job
+``#3``, the child run's ``job_num`` tag).
 """
 
 from __future__ import annotations
@@ -33,8 +36,9 @@ import os
 import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Any
 
-__all__ = ["SweepParent", "JobRecord", "SweepFolderError", "write_parent", "read_parent", "claim_sweep_dir",
+__all__ = ["SweepParent", "JobRecord", "SweepEnd", "SweepFolderError", "write_parent", "read_parent", "claim_sweep_dir",
            "parent_of_job", "write_job_record", "read_job_records", "count_jobs", "job_line", "finish_sweep",
            "PARENT_FILE", "OK_STATUSES"]
 
@@ -73,6 +77,12 @@ class JobRecord:
     metric: float | None = None
     error: str = ""
     overrides: str = ""
+    seed: int | None = None          #: the job's root seed (records written before it was kept: None)
+
+    def name(self, n_jobs: int | None) -> str:
+        """``[k/N] label · seed s``: how the console, the summary and ``failed_jobs`` name the job."""
+        seed = "" if self.seed is None or self.seed != self.seed else f" · seed {int(self.seed)}"
+        return f"[{int(self.job_num) + 1}/{n_jobs if n_jobs else '?'}] {self.label}{seed}"
 
 
 def _atomic_write(path: Path, text: str) -> None:
@@ -176,10 +186,17 @@ def count_jobs(overrides: list[str]) -> int | None:
 
 
 def job_line(rec: JobRecord, n_jobs: int | None, metric: str) -> str:
-    """One console line per job: ``[k/N] STATUS label — metric = value (time)``."""
-    where = f"[{rec.job_num + 1}/{n_jobs if n_jobs else '?'}]"
+    """One console line per job: ``[k/N] STATUS label · seed s — metric = value (time)``."""
+    where, _, name = rec.name(n_jobs).partition(" ")
     what = f"{metric} = {rec.metric:.4g}" if rec.metric is not None else (rec.error or "no metric")
-    return f"{where} {rec.status} {rec.label} — {what} ({rec.seconds:.0f} s)"
+    return f"{where} {rec.status} {name} — {what} ({rec.seconds:.0f} s)"
+
+
+def _record(row: Any) -> JobRecord:
+    """A row of the jobs table as a :class:`JobRecord` (NaN cells as the record's defaults)."""
+    import pandas as pd
+    d = {k: (None if k in ("metric", "seed") and pd.isna(v) else v) for k, v in dict(row).items()}
+    return JobRecord(**{k: d[k] for k in JobRecord.__dataclass_fields__ if k in d})
 
 
 def _end_dead_children(children: dict) -> dict[str, str]:
@@ -198,9 +215,17 @@ def _end_dead_children(children: dict) -> dict[str, str]:
     return ended
 
 
+@dataclass(frozen=True)
+class SweepEnd:
+    """What :func:`finish_sweep` did: the summary lines for the console and the parent's final status."""
+
+    lines: list[str]
+    status: str
+
+
 def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float,
-                 interrupted: str | None = None) -> list[str]:
-    """Summarise the sweep on its parent run and end it; returns the summary lines for the console.
+                 interrupted: str | None = None) -> SweepEnd:
+    """Summarise the sweep on its parent run and end it; returns the console's lines and the status.
 
     Jobs without a record (a killed worker, a job Hydra never ran) count as not finished: their
     child runs, if any, are listed with their MLflow status — a child still RUNNING whose process is
@@ -224,16 +249,19 @@ def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float,
     for rid, run in children.items():
         num = int(run.data.tags.get("job_num", -1))
         if rid not in recorded and num not in recorded:     # a child without a record: its job died first
+            seed = run.data.params.get("seed")
             rows.append({"job_num": num, "run_id": rid, "status": ended.get(rid, run.info.status),
                          "label": run.data.tags.get("config_label", "?"), "seconds": float("nan"), "metric": None,
                          "error": tracking.find_run(rid).data.tags.get("error", "") if rid in ended
-                         else run.data.tags.get("error", ""), "overrides": run.data.tags.get("job_overrides", "")})
+                         else run.data.tags.get("error", ""), "overrides": run.data.tags.get("job_overrides", ""),
+                         "seed": int(seed) if seed is not None and str(seed).lstrip("-").isdigit() else None})
     jobs = pd.DataFrame(rows, columns=list(JobRecord.__dataclass_fields__))
     n = {s: int((jobs["status"] == s).sum()) for s in ("FINISHED", "REUSED", "FAILED", "KILLED")}
     n_other = len(jobs) - sum(n.values())          # still RUNNING (another machine's worker) or unknown
     expected = parent.n_jobs or len(jobs)
     missing = max(expected - len(jobs), 0)
-    failed = sorted(jobs.loc[~jobs["status"].isin(OK_STATUSES), "job_num"].astype(int).tolist())
+    not_ok = jobs.loc[~jobs["status"].isin(OK_STATUSES)].sort_values("job_num")
+    failed = [f"{_record(r).name(expected)} ({r['status']})" for _, r in not_ok.iterrows()]
     status = "KILLED" if interrupted else (
         "FAILED" if (n["FAILED"] or n["KILLED"] or n_other or missing) else "FINISHED")
     lines = [f"sweep: {len(jobs)} of {expected} job(s) — {n['FINISHED']} trained, {n['REUSED']} reused, "
@@ -252,14 +280,16 @@ def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float,
             lines.append(f"sweep: no leaderboard ({type(err).__name__}: {err})")
     else:
         lines.append("sweep: no leaderboard — no job finished")
-    for r in jobs.loc[~jobs["status"].isin(OK_STATUSES)].itertuples():
-        lines.append(f"sweep: job {r.job_num} {r.status} {r.label} — {r.error or 'no error recorded'}")
+    for _, r in not_ok.iterrows():
+        where, _, name = _record(r).name(expected).partition(" ")
+        lines.append(f"sweep: {where} {r['status']} {name} — {r['error'] or 'no error recorded'}")
     if missing:
         lines.append(f"sweep: {missing} job(s) never ran; run the same command again: finished jobs are reused, "
                      "the missing ones run")
     tracking.end_run(parent.run_id, status, tags={
         "n_jobs": expected, "n_finished": n["FINISHED"], "n_reused": n["REUSED"], "n_failed": n["FAILED"],
         "n_killed": n["KILLED"], "n_not_finished": n_other, "n_never_ran": missing,
-        "failed_jobs": ",".join(str(j) for j in failed), **({"interrupted_by": interrupted} if interrupted else {})})
+        "failed_jobs": "; ".join(failed)[:5000], "failed_job_nums": ",".join(str(int(j)) for j in not_ok["job_num"]),
+        **({"interrupted_by": interrupted} if interrupted else {})})
     lines.append(f"sweep: parent run {parent.run_id} ({status}) in MLflow experiment {parent.experiment!r}")
-    return lines
+    return SweepEnd(lines, status)

@@ -83,7 +83,9 @@ def test_a_sweep_records_every_job_and_its_parent_says_what_failed(two_sweeps, m
         assert "protocol.n_repeats" in c.data.tags["error"] and c.data.params["protocol.n_repeats"] == "0"
     t = parent.data.tags
     assert parent.info.status == "FAILED" and (t["n_jobs"], t["n_finished"], t["n_failed"]) == ("4", "2", "2")
-    assert sorted(t["failed_jobs"].split(",")) == sorted(c.data.tags["job_num"] for c in failed)
+    assert sorted(t["failed_job_nums"].split(",")) == sorted(c.data.tags["job_num"] for c in failed)
+    for c in failed:                              # failed_jobs names them as the console does: [k/N] label · seed s
+        assert f"[{int(c.data.tags['job_num']) + 1}/4] {c.data.tags['config_label']} · seed 0 (FAILED)" in t["failed_jobs"]
     assert _shared_keys(ok[0].data.metrics) == _shared_keys(ok[1].data.metrics) == EXPECTED
     for c in ok:                                  # run names say the configuration and the seed
         label = c.data.tags["config_label"]
@@ -92,7 +94,19 @@ def test_a_sweep_records_every_job_and_its_parent_says_what_failed(two_sweeps, m
                                           ["baseline/ridge", "debug=small", "protocol.n_folds=3", "protocol.n_repeats=1"])
     log = r.stdout + r.stderr
     assert "sweep of 4 job(s)" in log and "sweep: 4 of 4 job(s) — 2 trained, 0 reused, 2 failed" in log
-    assert sum(f"/4] {s} " in log for s in ("FINISHED", "FAILED")) == 2 and log.count("/4] ") == 4
+    assert sum(f"/4] {s} " in log for s in ("FINISHED", "FAILED")) == 2 and log.count("/4] ") == 6   # + 2 in the summary
+    _assert_quiet(log, n_jobs=4)
+    assert r.returncode == 1                      # the summary said what failed: no traceback repeats it
+
+
+def _assert_quiet(log: str, n_jobs: int) -> None:
+    """A sweep's console: at most 2 lines per job and a summary, no warning text, no traceback."""
+    lines = [x for x in log.splitlines() if x.strip()]
+    assert len(lines) <= 2 * n_jobs + 10, "\n".join(lines)
+    for noise in ("Traceback", "Warning", "warnings.warn", "NumExpr", "Joblib.Parallel", "database tables",
+                  "Inferring model signature", "Error executing job"):
+        assert noise not in log, noise
+    assert " -m mlflow ui --backend-store-uri " in log and "workflowType=machine_learning" in log
 
 
 def test_the_leaderboard_of_a_sweep_is_logged_to_its_parent_and_equals_the_store(two_sweeps, monkeypatch) -> None:
@@ -154,6 +168,8 @@ def test_model_sweep_with_the_joblib_launcher(tmp_path, monkeypatch) -> None:
     r = _sweep(tmp_path, "model=hybrid,gpr,gmr,mlp,knn", "seed=0,1", "hydra/launcher=joblib",
                "hydra.launcher.n_jobs=2", timeout=1500)
     assert r.returncode == 0, r.stderr[-3000:]
+    _assert_quiet(r.stdout + r.stderr, n_jobs=10)
+    assert "· seed 1 — test/override/mse = " in r.stdout + r.stderr      # each job line names its seed
     runs = _runs(tmp_path, monkeypatch)
     children = [x for x in runs if "mlflow.parentRunId" in x.data.tags]
     assert len(children) == 10 and all(c.info.status == "FINISHED" for c in children)

@@ -168,7 +168,7 @@ def test_a_hydra_app_sweeps_on_the_dask_launcher_from_the_command_line(tmp_path)
     out = r.stdout + r.stderr
     assert r.returncode == 1, out[-3000:]
     assert "Dask launcher: 2 job(s) on a local Dask cluster of 2 worker process(es)" in out
-    assert "job #0 COMPLETED" in out and "job #1 FAILED: ValueError: x = 2 is refused" in out
+    assert "job x=1 in process" in out and "job #1 FAILED: ValueError: x = 2 is refused" in out   # a completed job: silent
     launcher_pid = int(out.split("launcher process ")[1].split()[0])
     job_pid = int(out.split("job x=1 in process ")[1].split()[0])
     assert job_pid != launcher_pid
@@ -201,7 +201,7 @@ def test_a_copacc_sweep_on_the_dask_launcher_records_every_job_under_one_parent(
                         "protocol.n_repeats=1,0", "hydra/launcher=dask", "hydra.launcher.n_workers=2"],
                        cwd=ROOT, capture_output=True, text=True, env=env, timeout=900)
     log = r.stdout + r.stderr
-    assert r.returncode != 0, log[-3000:]            # Hydra reports the failed jobs at the end of the sweep
+    assert r.returncode == 1, log[-3000:]            # the sweep's summary reports the failed jobs, exit status 1
 
     monkeypatch.setenv("COPACC_MLRUNS", str(tmp_path / "mlruns"))
     from mlflow.tracking import MlflowClient
@@ -225,6 +225,8 @@ def test_a_copacc_sweep_on_the_dask_launcher_records_every_job_under_one_parent(
     t = parent.data.tags
     assert t["launcher"] == "DaskLauncher" and parent.info.status == "FAILED"
     assert (t["n_jobs"], t["n_finished"], t["n_failed"]) == ("4", "2", "2")
-    assert sorted(t["failed_jobs"].split(",")) == sorted(c.data.tags["job_num"] for c in failed)
+    assert sorted(t["failed_job_nums"].split(",")) == sorted(c.data.tags["job_num"] for c in failed)
     assert "sweep: 4 of 4 job(s) — 2 trained, 0 reused, 2 failed" in log
-    assert sum(f"job #{n} FAILED" in log for n in range(4)) == 2 and sum(f"job #{n} COMPLETED" in log for n in range(4)) == 2
+    # one line per job, the app's: a failed training job is recorded and returns (no launcher FAILED, no traceback)
+    assert sum(f"[{n}/4] FAILED " in log for n in range(1, 5)) == 2 and sum(f"[{n}/4] FINISHED " in log for n in range(1, 5)) == 2
+    assert "Traceback" not in log and "job #0 COMPLETED" not in log

@@ -148,18 +148,22 @@ def test_a_sweep_with_a_dead_worker_ends_failed_with_every_job_counted(store: Pa
     ok = _child(parent, 0)
     tracking.end_run(ok, "FINISHED")
     sweep.write_job_record(d, sweep.JobRecord(0, ok, "FINISHED", "job0", 1.0, metric=0.5))
-    sweep.write_job_record(d, sweep.JobRecord(1, "", "FAILED", "job1", 1.0, error="ValueError: bad"))
+    sweep.write_job_record(d, sweep.JobRecord(1, "", "FAILED", "job1", 1.0, error="ValueError: bad", seed=7))
     zombie = _child(parent, 2, pid=_dead_pid())          # its worker was killed: no record, still RUNNING
-    lines = sweep.finish_sweep(parent, d, 3.0)           # job 3 never ran
+    end = sweep.finish_sweep(parent, d, 3.0)             # job 3 never ran
+    lines = end.lines
     run = _client().get_run(zombie)
     assert run.info.status == "KILLED" and "ended without ending the run" in run.data.tags["error"]
     p = _client().get_run(parent.run_id)
     t = p.data.tags
     assert p.info.status == "FAILED"
     assert (t["n_jobs"], t["n_finished"], t["n_failed"], t["n_killed"], t["n_never_ran"]) == ("4", "1", "1", "1", "1")
-    assert t["failed_jobs"] == "1,2"
+    assert end.status == "FAILED"
+    # named as the console names them: from 1, label and seed (Hydra's numbers, as the child runs' job_num tags, apart)
+    assert t["failed_jobs"] == "[2/4] job1 · seed 7 (FAILED); [3/4] job2 (KILLED)" and t["failed_job_nums"] == "1,2"
     text = "\n".join(lines)
-    assert "1 killed" in text and "1 never ran" in text and "job 2 KILLED job2" in text and "run the same command" in text
+    assert "1 killed" in text and "1 never ran" in text and "sweep: [3/4] KILLED job2 — " in text
+    assert "sweep: [2/4] FAILED job1 · seed 7 — ValueError: bad" in text and "run the same command" in text
 
 
 def test_an_interrupted_sweep_ends_killed(store: Path, tmp_path: Path) -> None:
@@ -177,8 +181,8 @@ def test_a_sweep_where_nothing_finished_says_so(store: Path, tmp_path: Path) -> 
     rid = _child(parent, 0)
     tracking.set_tags({"error": "ValueError: no data"}, run_id=rid)
     tracking.end_run(rid, "FAILED")
-    lines = sweep.finish_sweep(parent, d, 1.0)
-    assert "sweep: no leaderboard — no job finished" in lines
+    end = sweep.finish_sweep(parent, d, 1.0)
+    assert "sweep: no leaderboard — no job finished" in end.lines and end.status == "FAILED"
     from copacc.cli.leaderboard import main
     with pytest.raises(SystemExit) as exc:
         main(["--experiment", "s", "--out", str(tmp_path / "board")])
