@@ -12,6 +12,10 @@ hydra:
     mlflow_sweep:                 # --multirun: one MLflow parent run per sweep, each job a child run
       _target_: copacc.cli.callbacks.MlflowSweepCallback
       apps: [train]
+  hydra_logging:                  # Hydra's launcher lines (the joblib repr, each job's overrides): copacc prints one line per job
+    loggers:
+      hydra_plugins.hydra_joblib_launcher: {level: WARNING}
+      hydra._internal.core_plugins.basic_launcher: {level: WARNING}
   help:
     template: |-
       ${copacc.help:${hydra.job.config_name}}

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import tempfile
+import warnings
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -155,15 +156,20 @@ def log_predictor(predictor: Any, name: str = "model", input_example: Any = None
             cloudpickle.dump(predictor, fh)
         code = Path(tmp) / "copacc_model.py"  # "models from code": MLflow stores this script, not a pickle
         code.write_text(_MODEL_CODE)
-        info = mlflow.pyfunc.log_model(
-            name=name,
-            python_model=str(code),
-            artifacts={_PREDICTOR_ARTIFACT: str(p)},
-            pip_requirements=pip_requirements(extra_pip_requirements),
-            input_example=input_example,
-            metadata={"copacc_version": __version__, "predictor_class":
-                      f"{type(predictor).__module__}.{type(predictor).__qualname__}"},
-        )
+        with warnings.catch_warnings():
+            # MLflow's hint that integer columns of the example cannot hold missing values: the
+            # predictor reads its own columns and checks them; the hint is noise on every logged model
+            warnings.filterwarnings("ignore", message="Hint: Inferred schema contains integer column",
+                                    category=UserWarning)
+            info = mlflow.pyfunc.log_model(
+                name=name,
+                python_model=str(code),
+                artifacts={_PREDICTOR_ARTIFACT: str(p)},
+                pip_requirements=pip_requirements(extra_pip_requirements),
+                input_example=input_example,
+                metadata={"copacc_version": __version__, "predictor_class":
+                          f"{type(predictor).__module__}.{type(predictor).__qualname__}"},
+            )
     _record_manifest(info.model_uri)
     return info.model_uri
 

@@ -436,6 +436,18 @@ def log_history(key: str, values: Sequence[float], run_id: str | None = None) ->
         client.log_batch(rid, metrics=batch[i: i + _METRICS_PER_BATCH])
 
 
+@contextlib.contextmanager
+def _quiet_dataset_warnings() -> Iterator[None]:
+    """MLflow's warnings on a data set that say nothing to act on: its local-file source class registered
+    twice, and its hint that integer columns (ids, counts) cannot hold missing values (copacc's tables
+    have none); shown once per run, they were most of a sweep's console."""
+    import warnings
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="The specified dataset source can be interpreted in multiple ways")
+        warnings.filterwarnings("ignore", message="Hint: Inferred schema contains integer column", category=UserWarning)
+        yield
+
+
 def log_dataset(frame: Any, name: str, digest: str, source: str, context: str = "evaluation",
                 targets: str | None = None) -> None:
     """Log a data set as an MLflow dataset input of the active run (shown in the run's "Datasets").
@@ -455,11 +467,8 @@ def log_dataset(frame: Any, name: str, digest: str, source: str, context: str = 
     targets : str, optional
         Column holding the target, if any.
     """
-    import warnings
-
     from mlflow.data.pandas_dataset import from_pandas
-    with warnings.catch_warnings():     # MLflow registers its local-file source class twice: harmless
-        warnings.filterwarnings("ignore", message="The specified dataset source can be interpreted in multiple ways")
+    with _quiet_dataset_warnings():
         ds = from_pandas(frame, source=source, name=name, digest=digest[:36], targets=targets)
     from copacc.tracking.store import _store_lock, is_default_store
     # MLflow's SQL store checks whether the data set exists, then inserts it: two sweep jobs logging the
@@ -467,12 +476,13 @@ def log_dataset(frame: Any, name: str, digest: str, source: str, context: str = 
     # local store; a shared store's writers are on other machines, so there the loser retries (and
     # then finds the data set the winner inserted)
     if is_default_store():
-        with _store_lock():
+        with _store_lock(), _quiet_dataset_warnings():
             mlflow.log_input(ds, context=context)
         return
     for attempt in range(4):
         try:
-            mlflow.log_input(ds, context=context)
+            with _quiet_dataset_warnings():
+                mlflow.log_input(ds, context=context)
             return
         except MlflowException as err:
             if attempt == 3 or not any(w in str(err) for w in ("UNIQUE", "unique", "duplicate", "already exists")):

@@ -7,6 +7,7 @@ import logging
 import os
 import re
 import shlex
+import sys
 from pathlib import Path
 
 import mlflow
@@ -17,7 +18,8 @@ from mlflow.exceptions import MlflowException
 __all__ = [
     "ENV_VAR", "MAX_PARAM_VALUE_LENGTH", "MAX_TAG_VALUE_LENGTH", "TRUNCATION_SUFFIX", "TAG_GIT_COMMIT",
     "TAG_VERSION", "TAG_FINGERPRINT", "TAG_FAMILY", "TAG_ERROR", "URI_ENV_VAR", "store_dir", "artifacts_dir",
-    "tracking_uri", "is_default_store", "use_tracking_uri", "point_mlflow", "store_label", "setup", "ui_command",
+    "tracking_uri", "is_default_store", "use_tracking_uri", "point_mlflow", "store_label", "setup", "ui_command", "ui_url",
+    "UI_BASE",
 ]
 
 _log = logging.getLogger("copacc.tracking")
@@ -267,17 +269,43 @@ def setup(experiment: str) -> str:
 
 
 
+#: where ``mlflow ui`` listens by default
+UI_BASE = "http://127.0.0.1:5000"
+
+
 def ui_command() -> str:
-    """The shell command that opens the store in the MLflow UI (for printing).
+    """The one-line shell command that opens the store in the MLflow UI (for printing; runs as pasted).
+
+    It names this interpreter (``<venv>/bin/python -m mlflow``: ``mlflow`` is not on PATH unless
+    the venv is active) and quotes what needs quoting; the UI listens on http://127.0.0.1:5000.
 
     Examples
     --------
-    >>> ui_command().startswith("mlflow ui --backend-store-uri sqlite:///")
+    >>> cmd = ui_command()
+    >>> " -m mlflow ui --backend-store-uri sqlite:///" in cmd and "\\n" not in cmd
     True
     """
+    head = f"{shlex.quote(sys.executable)} -m mlflow ui --backend-store-uri {shlex.quote(tracking_uri())}"
     if not is_default_store():
-        return f"mlflow ui --backend-store-uri {shlex.quote(tracking_uri())}"
+        return head
     root = store_dir()  # no artifacts folder is created here
-    return (f"mlflow ui --backend-store-uri {shlex.quote(tracking_uri())} "
-            f"--default-artifact-root {shlex.quote((root / 'artifacts').as_uri())}")
+    return f"{head} --default-artifact-root {shlex.quote((root / 'artifacts').as_uri())}"
 
+
+def ui_url(experiment_id: str | None = None, run_id: str | None = None, base: str = UI_BASE) -> str:
+    """The MLflow UI's address of an experiment's runs table (or of one run), for the UI of :func:`ui_command`.
+
+    MLflow 3 opens an experiment on its GenAI view; ``workflowType=machine_learning`` opens the runs table.
+
+    Examples
+    --------
+    >>> ui_url("3")
+    'http://127.0.0.1:5000/#/experiments/3/runs?workflowType=machine_learning'
+    >>> ui_url("3", "abc")
+    'http://127.0.0.1:5000/#/experiments/3/runs/abc'
+    """
+    if experiment_id is None:
+        return f"{base}/"
+    if run_id is not None:
+        return f"{base}/#/experiments/{experiment_id}/runs/{run_id}"
+    return f"{base}/#/experiments/{experiment_id}/runs?workflowType=machine_learning"

@@ -374,6 +374,8 @@ def cached_dataset(cfg: TwinConfig, seed: int, cache_root: Path, n_jobs: int = 1
         if target.is_dir() and (target / "manifest.json").is_file() and not force:
             return load_dataset(target), True
         tmp = Path(tempfile.mkdtemp(prefix=f".tmp-twin-{key}-", dir=cache_root))
+        _log.info("simulating the twin's data set (seed %d: %d driver(s) x %d events) into %s; later runs reuse it",
+                  seed, int(cfg.n_drivers), sum(int(t.n_events) for t in cfg.trips.values()), target)
         try:
             simulate_dataset(cfg, seed, tmp, n_jobs=n_jobs, progress=progress, engine=engine)
             if target.exists():
