@@ -235,3 +235,18 @@ def test_a_dataset_input_is_logged_under_the_store_lock(store: Path, monkeypatch
     with tracking.start_run("datasets"):
         tracking.log_dataset(frame, "twin-test", "0" * 40, "data/cache/x")
     assert held == [True]
+
+
+def test_params_name_classes_not_import_paths_and_leave_out_hydra_plumbing(tmp_path, monkeypatch) -> None:
+    """A compare plot's axis shows a param's value: ``copacc.zoo.…`` for every ``_target_`` told nothing."""
+    monkeypatch.setenv("COPACC_MLRUNS", str(tmp_path / "mlruns"))
+    from mlflow.tracking import MlflowClient
+
+    from copacc import tracking
+    with tracking.start_run("params") as run:
+        tracking.log_params({"config": "paper · seed 0", "model": {
+            "_target_": "copacc.zoo.pipeline.HybridPredictor", "_convert_": "all",
+            "decoder": {"_target_": "copacc.zoo.decoders.RidgeDecoder", "alpha": 1.0}}})
+    got = MlflowClient(tracking.tracking_uri()).get_run(run.info.run_id).data.params
+    assert got == {"config": "paper · seed 0", "model.class": "HybridPredictor",
+                   "model.decoder.class": "RidgeDecoder", "model.decoder.alpha": "1.0"}

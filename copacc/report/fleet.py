@@ -118,7 +118,7 @@ def _fetch_artifacts(rid: str, figdir: Path) -> tuple[pd.DataFrame, pd.DataFrame
 def _model_label(run: pd.Series) -> str:
     """The configuration label, with the stages of a hybrid named (the label names only the family)."""
     label = _tag(run, "config_label")
-    parts = [str(_param(run, f"model.{slot}._target_")).rsplit(".", 1)[-1]
+    parts = [str(_param(run, f"model.{slot}.class")).rsplit(".", 1)[-1]
              for slot in ("clusterer", "k_selection", "classifier", "decoder")]
     if all(x and x != "nan" for x in parts):
         label = f"{label}: {', '.join(parts)}"

@@ -67,10 +67,12 @@ class TrainOutcome:
     timings: dict[str, float] = field(default_factory=dict)
 
 
-def logged_params(cfg: DictConfig, data_identity: dict[str, Any]) -> dict[str, Any]:
-    """The params of a run: what its numbers depend on (the rest is in the ``.hydra`` artifact)."""
+def logged_params(cfg: DictConfig, data_identity: dict[str, Any], label: str | None = None) -> dict[str, Any]:
+    """The params of a run: its configuration's name (``config``, the label its runs share across seeds: a
+    compare plot's axis), the seed, and what its numbers depend on (the rest is in the ``.hydra`` artifact)."""
     plain = OmegaConf.to_container(cfg, resolve=True)
-    return {"seed": plain.get("seed"), "model": plain.get("model"), "protocol": plain.get("protocol"),
+    named = {"config": label} if label else {}
+    return {**named, "seed": plain.get("seed"), "model": plain.get("model"), "protocol": plain.get("protocol"),
             "build": plain.get("build"), "data": data_identity}
 
 
@@ -247,7 +249,7 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
     tags.update({TAG_RUN_KEY: key, tracking.TAG_FINGERPRINT: es.fingerprint, "eventset": str(es_dir)})
     with tracking.start_run(experiment, run_name=name, tags=tags, parent_run_id=parent_run_id) as active:
         run_id = active.info.run_id
-        tracking.log_params(logged_params(cfg, _data_identity(cfg, ds, es_dir)))
+        tracking.log_params(logged_params(cfg, _data_identity(cfg, ds, es_dir), label=label))
         hydra_dir = run_dir / ".hydra"
         if hydra_dir.is_dir():
             tracking.log_dir(hydra_dir, ".hydra")

@@ -45,7 +45,7 @@ from copacc.tracking.store import (
 
 __all__ = [
     "flatten", "start_run", "create_run", "end_run", "reopen_run", "child_runs", "runs_frame", "set_tags",
-    "log_params", "log_metrics", "log_child_runs", "standard_tags", "find_runs", "find_run", "log_history", "log_dataset",
+    "log_params", "readable_params", "log_metrics", "log_child_runs", "standard_tags", "find_runs", "find_run", "log_history", "log_dataset",
 ]
 
 
@@ -299,8 +299,32 @@ def runs_frame(experiment: str, parent_run_id: str | None = None) -> pd.DataFram
     return mlflow.search_runs([exp.experiment_id], filter_string=flt, max_results=50000)
 
 
+def readable_params(flat: Mapping[str, str]) -> dict[str, str]:
+    """Params a person can read on a compare-plot axis: ``<node>._target_`` becomes ``<node>.class`` with
+    the class's own name (every value of ``_target_`` starts ``copacc.zoo.``, which is all an axis shows),
+    and Hydra's ``_convert_`` is dropped (how to build a node, not what it is).
+
+    Examples
+    --------
+    >>> readable_params({"model._target_": "copacc.zoo.pipeline.HybridPredictor", "model._convert_": "all",
+    ...                  "model.decoder._target_": "copacc.zoo.decoders.RidgeDecoder", "seed": "0"})
+    {'model.class': 'HybridPredictor', 'model.decoder.class': 'RidgeDecoder', 'seed': '0'}
+    """
+    out = {}
+    for k, v in flat.items():
+        last = k.rsplit(".", 1)[-1]
+        if last == "_convert_":
+            continue
+        if last == "_target_":
+            out[k[: -len("_target_")] + "class"] = str(v).rsplit(".", 1)[-1]
+        else:
+            out[k] = v
+    return out
+
+
 def log_params(cfg: Mapping, run_id: str | None = None) -> None:
-    """Log a (nested) configuration as params, flattened by :func:`flatten`.
+    """Log a (nested) configuration as params, flattened by :func:`flatten` and made readable by
+    :func:`readable_params` (the full ``_target_`` paths are in the run's ``.hydra`` config artifact).
 
     Sent with ``MlflowClient.log_batch`` in batches of at most 100 params (MLflow's limit).
     Params are write-once: logging a key again with another value raises ``MlflowException``.
@@ -313,7 +337,7 @@ def log_params(cfg: Mapping, run_id: str | None = None) -> None:
         Run to log to (default: the active run).
     """
     rid = _run_id(run_id)
-    params = [Param(k, v) for k, v in flatten(cfg).items()]
+    params = [Param(k, v) for k, v in readable_params(flatten(cfg)).items()]
     client = _client()
     for i in range(0, len(params), _PARAMS_PER_BATCH):
         client.log_batch(rid, params=params[i: i + _PARAMS_PER_BATCH])

@@ -90,6 +90,9 @@ def test_a_sweep_records_every_job_and_its_parent_says_what_failed(two_sweeps, m
     for c in ok:                                  # run names say the configuration and the seed
         label = c.data.tags["config_label"]
         assert c.info.run_name == f"{label} · seed 0"
+        assert c.data.params["config"] == label and c.data.params["seed"] == "0"      # params: a plot's axis
+        assert not [k for k in c.data.params if k.endswith(("_target_", "_convert_"))]
+        assert c.data.params["model.class"] and "." not in c.data.params["model.class"]     # a class name, no path
         assert label.split(" · ")[:4] in (["baseline/mean", "debug=small", "protocol.n_folds=3", "protocol.n_repeats=1"],
                                           ["baseline/ridge", "debug=small", "protocol.n_folds=3", "protocol.n_repeats=1"])
     log = r.stdout + r.stderr

@@ -121,7 +121,7 @@ def _fleet_run(store: FakeStore, rid: str, *, be_personal: str, be_prior: str, f
            "tags.n_computed": "4", "tags.n_reused": "2", "tags.n_failed": "0", "tags.failed_drivers": "",
            "tags.n_skipped": "0", "tags.engine": "serial", "tags.dataset_fingerprint": "f" * 40,
            "tags.git_commit": "abcdef1234567890", "metrics.time/fleet_s": 123.4, "metrics.time/data_s": 45.6,
-           **{f"params.model.{slot}._target_": f"copacc.zoo.{slot}.{slot.title()}X" if hybrid else np.nan
+           **{f"params.model.{slot}.class": f"copacc.zoo.{slot}.{slot.title()}X" if hybrid else np.nan
               for slot in ("clusterer", "k_selection", "classifier", "decoder")},
            **{f"tags.{k}": v for k, v in tags.items()}}
     child = {"run_id": "child", "status": "FINISHED", "start_time": pd.Timestamp("2024-03-01"),
