@@ -87,7 +87,7 @@ class MlflowSweepCallback(Callback):
             return
         from copacc import tracking
         from copacc.run.identity import new_sweep_id
-        from copacc.run.sweep import SweepParent, claim_sweep_dir, count_jobs
+        from copacc.run.sweep import SweepParent, claim_sweep_dir, count_jobs, sweep_title
         self._t0 = time.perf_counter()
         sweep_dir = Path(str(config.hydra.sweep.dir))
         experiment = str(config.experiment_name)
@@ -97,7 +97,7 @@ class MlflowSweepCallback(Callback):
         n_jobs = count_jobs(overrides)
 
         def create_parent() -> SweepParent:
-            run_id = tracking.create_run(experiment, run_name=f"sweep {sweep_dir.name}", tags={
+            run_id = tracking.create_run(experiment, run_name=sweep_title(experiment, overrides), tags={
                 "sweep": "multirun", "sweep_id": sweep_id, "sweep_dir": str(sweep_dir),
                 "sweep_overrides": " ".join(overrides), "n_jobs_planned": n_jobs,
                 "launcher": str(config.hydra.launcher._target_).rsplit(".", 1)[-1]})

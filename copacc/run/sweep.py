@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["SweepParent", "JobRecord", "SweepEnd", "SweepFolderError", "write_parent", "read_parent", "claim_sweep_dir",
-           "parent_of_job", "write_job_record", "read_job_records", "count_jobs", "job_line", "finish_sweep",
+           "parent_of_job", "write_job_record", "read_job_records", "count_jobs", "sweep_title", "job_line", "finish_sweep",
            "PARENT_FILE", "OK_STATUSES"]
 
 _log = logging.getLogger("copacc.sweep")
@@ -172,6 +172,35 @@ def read_job_records(sweep_dir: str | Path) -> list[JobRecord]:
     return sorted(recs, key=lambda r: r.job_num)
 
 
+def sweep_title(experiment: str, overrides: list[str]) -> str:
+    """The parent run's name: the experiment and what the sweep varies (the experiment files first).
+
+    Examples
+    --------
+    >>> sweep_title("zoo", ["experiment=paper,baseline/gpr,baseline/ridge", "seed=0,1"])
+    'zoo: paper, baseline/gpr, baseline/ridge × seed 0,1'
+    >>> sweep_title("zoo", ["experiment=paper,baseline/gpr", "seed=0,1", "debug=small"])
+    'zoo: paper, baseline/gpr × seed 0,1 · debug=small'
+    >>> sweep_title("default", ["model=hybrid,gpr", "protocol=cv"])
+    'default: model=hybrid,gpr · protocol=cv'
+    """
+    exps, swept, fixed = [], [], []
+    for o in overrides:
+        key, _, val = o.lstrip("+~").partition("=")
+        if key in ("experiment_name", "cache_dir", "sweep_id") or key.startswith(("hydra", "hydra/")):
+            continue
+        if key == "experiment":
+            exps.append(val.replace(",", ", "))
+        elif key == "seed":
+            swept.append(f"seed {val}")
+        elif "," in val:
+            swept.append(f"{key}={val}")
+        else:
+            fixed.append(f"{key}={val}")
+    head = " × ".join([*exps, *swept]) or "defaults"
+    return f"{experiment}: {' · '.join([head, *fixed])}"[:250]
+
+
 def count_jobs(overrides: list[str]) -> int | None:
     """The number of jobs the basic sweeper makes of these overrides (None if it cannot be told)."""
     try:
@@ -292,4 +321,6 @@ def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float,
         "failed_jobs": "; ".join(failed)[:5000], "failed_job_nums": ",".join(str(int(j)) for j in not_ok["job_num"]),
         **({"interrupted_by": interrupted} if interrupted else {})})
     lines.append(f"sweep: parent run {parent.run_id} ({status}) in MLflow experiment {parent.experiment!r}")
+    # the run's description in the UI (its "Description" box): what the console said, leaderboard included
+    tracking.set_tags({"mlflow.note.content": "\n\n".join(lines)[:5000]}, run_id=parent.run_id)
     return SweepEnd(lines, status)

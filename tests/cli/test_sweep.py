@@ -83,6 +83,9 @@ def test_a_sweep_records_every_job_and_its_parent_says_what_failed(two_sweeps, m
         assert "protocol.n_repeats" in c.data.tags["error"] and c.data.params["protocol.n_repeats"] == "0"
     t = parent.data.tags
     assert parent.info.status == "FAILED" and (t["n_jobs"], t["n_finished"], t["n_failed"]) == ("4", "2", "2")
+    # its name says what the sweep varies, its description what came of it
+    assert parent.info.run_name.startswith("default: baseline/mean, baseline/ridge × protocol.n_repeats=1,0 · ")
+    assert "sweep: 4 of 4 job(s) — 2 trained, 0 reused, 2 failed" in t["mlflow.note.content"]
     assert sorted(t["failed_job_nums"].split(",")) == sorted(c.data.tags["job_num"] for c in failed)
     for c in failed:                              # failed_jobs names them as the console does: [k/N] label · seed s
         assert f"[{int(c.data.tags['job_num']) + 1}/4] {c.data.tags['config_label']} · seed 0 (FAILED)" in t["failed_jobs"]

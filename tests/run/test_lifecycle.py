@@ -164,6 +164,7 @@ def test_a_sweep_with_a_dead_worker_ends_failed_with_every_job_counted(store: Pa
     text = "\n".join(lines)
     assert "1 killed" in text and "1 never ran" in text and "sweep: [3/4] KILLED job2 — " in text
     assert "sweep: [2/4] FAILED job1 · seed 7 — ValueError: bad" in text and "run the same command" in text
+    assert t["mlflow.note.content"] == "\n\n".join(lines)         # the UI's description of the parent: the summary
 
 
 def test_an_interrupted_sweep_ends_killed(store: Path, tmp_path: Path) -> None:
