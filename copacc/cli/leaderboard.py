@@ -84,8 +84,7 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
             champ = promote_champion(board, sel, args.experiment, args.champion_metric)
         except ValueError as err:
             sys.exit(f"leaderboard: {err}")
-        print(f"champion: {champ.label} (run {champ.run_id}, {champ.metric} = {champ.value:.4g}) -> "
-              f"{champ.name} version {champ.version}; load it as {champ.uri}")
+        print(champ.line)
     return board.table
 
 

@@ -38,7 +38,17 @@ class Champion:
     run_id: str
     label: str
     metric: str
-    value: float
+    value: float                 #: the leaderboard's value of the configuration (over its runs)
+    run_value: float = float("nan")   #: the registered run's own value of the metric
+    n_runs: int = 1              #: the configuration's runs the leaderboard's value is over
+
+    @property
+    def line(self) -> str:
+        """One line that says which number is which: the configuration's, and the registered run's own."""
+        over = f"mean of its {self.n_runs} runs" if self.n_runs > 1 else "its one run"
+        own = f"; that run's own {self.metric} = {self.run_value:.4g}" if self.n_runs > 1 else ""
+        return (f"champion: {self.label} — {self.metric} = {self.value:.4g} on the leaderboard ({over}); registered "
+                f"run {self.run_id}{own} as {self.name} version {self.version}; load it as {self.uri}")
 
     @property
     def uri(self) -> str:
@@ -63,14 +73,17 @@ def promote_champion(board: Any, sel: Any, experiment: str, metric: str | None =
     runs = sel.finished[sel.finished["label"] == label].sort_values(["stratum", "run_id"])
     run = runs.iloc[0]
     value = float(board.table.set_index("label").loc[label, metric])
+    run_value = float(run.get(f"metrics.{metric}", float("nan")))
+    n_runs = int(runs["run_id"].nunique())
     name = tracking.registered_name(experiment)
     tags = {"config_label": label, "leaderboard_metric": metric, "leaderboard_value": f"{value:.6g}",
             "dataset_fingerprint": str(run.get("tags.dataset_fingerprint", run["stratum"])),
             "source_run_id": run["run_id"], "n_configurations": len(board.table)}
-    version = tracking.register_model(f"runs:/{run['run_id']}/model", name, tags=tags,
+    own = f"; this run's own {metric} = {run_value:.4g}" if n_runs > 1 else ""
+    version = tracking.register_model(f"runs:/{run['run_id']}/model", name, tags={**tags, "run_value": f"{run_value:.6g}"},
                                       description=f"champion of the leaderboard of {experiment!r}: {label}, "
-                                                  f"{metric} = {value:.4g}")
+                                                  f"{metric} = {value:.4g} over its {n_runs} run(s){own}")
     tracking.set_alias(name, tracking.CHAMPION, version)
-    _log.info("champion: %s (run %s, %s = %.4g) is %s version %s, alias %r", label, run["run_id"], metric, value,
-              name, version, tracking.CHAMPION)
-    return Champion(name, version, str(run["run_id"]), label, metric, value)
+    champ = Champion(name, version, str(run["run_id"]), label, metric, value, run_value, n_runs)
+    _log.debug("%s", champ.line)           # the command prints it once
+    return champ

@@ -174,6 +174,12 @@ def test_the_leaderboards_champion_is_its_best_configuration(trained) -> None:
     champ = promote_champion(board, sel, "t")
     assert champ.run_id == ridge.run_id and champ.label == "ridge" and champ.uri == "models:/copacc-t@champion"
     assert champ.value == pytest.approx(float(board.table.set_index("label").loc["ridge", "test/override/mse"]))
+    # the registered run's own number beside the configuration's, each said for what it is
+    assert champ.n_runs == 1 and champ.run_value == pytest.approx(ridge.metrics["test/override/mse"])
+    assert champ.line.startswith(f"champion: ridge — test/override/mse = {champ.value:.4g} on the leaderboard "
+                                 f"(its one run); registered run {ridge.run_id} as copacc-t version ")
+    two = type(champ)(**{**champ.__dict__, "n_runs": 2, "value": 0.1665, "run_value": 0.1171})
+    assert "= 0.1665 on the leaderboard (mean of its 2 runs)" in two.line and "own test/override/mse = 0.1171" in two.line
     mv = tracking.alias_version("copacc-t", "champion")
     assert str(mv.version) == champ.version and mv.tags["config_label"] == "ridge"
     loaded = tracking.load_predictor(champ.uri)
