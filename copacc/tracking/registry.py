@@ -92,20 +92,21 @@ def log_onnx_model(onnx_model: Any, run_id: str, name: str = "onnx_model", input
                    metadata: Mapping[str, Any] | None = None) -> str:
     """Log an ONNX graph as an ``onnx``-flavour model of the (finished) run ``run_id``; returns its URI.
 
-    The run is reopened for the call and keeps its status. The model's requirements are
-    :func:`onnx_pip_requirements` only (no copacc).
+    The run is reopened for the call and keeps its status *and its end time*: a run trained in 31 s
+    still shows 31 s in the UI after an export (MLflow's reopening would move its end to now). The
+    model's requirements are :func:`onnx_pip_requirements` only (no copacc).
     """
     import mlflow
     import mlflow.onnx
 
     from copacc.tracking.models import _record_manifest
     from copacc.tracking.runs import _client
-    status = _client().get_run(run_id).info.status
+    before = _client().get_run(run_id).info
     with mlflow.start_run(run_id=run_id):
         info = mlflow.onnx.log_model(onnx_model, name=name, pip_requirements=onnx_pip_requirements(),
                                      onnx_execution_providers=["CPUExecutionProvider"],
                                      input_example=input_example, metadata=dict(metadata or {}))
-    _client().set_terminated(run_id, status)
+    _client().set_terminated(run_id, before.status, end_time=before.end_time)
     _record_manifest(info.model_uri)
     return info.model_uri
 

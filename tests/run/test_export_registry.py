@@ -62,6 +62,7 @@ def test_export_writes_a_checked_graph_a_card_and_a_self_contained_model(trained
     from copacc.export.runtime import OnnxProfilePredictor
     from copacc.run.export import export_run
     tmp, es, run = trained
+    ended = tracking.find_run(run.run_id).info.end_time
     out = export_run(run.run_id, out_dir=tmp / "models")
     assert out.folder == tmp / "models" / f"ridge-{run.run_id[:8]}"
     assert {p.name for p in out.folder.iterdir()} == {"model.onnx", "model_card.md", "model_card.json"}
@@ -78,6 +79,7 @@ def test_export_writes_a_checked_graph_a_card_and_a_self_contained_model(trained
     # logged to the run, which stays FINISHED: the check as metrics, the card, the onnx-flavour model
     r = tracking.find_run(run.run_id)
     assert r.info.status == "FINISHED" and r.data.metrics["export/n_events_checked"] == 60
+    assert r.info.end_time == ended               # its duration in the UI is still its training's
     assert {"export/model_card.md", "export/model_card.json"} <= set(tracking.list_artifacts(run.run_id, "export"))
     loaded = mlflow.pyfunc.load_model(out.onnx_model_uri)
     np.testing.assert_allclose(loaded.predict({"contexts": es.contexts[:5]})["profiles"],
