@@ -53,14 +53,14 @@ def _report(out: object) -> None:
     con.print(f"model {s['model']} ({s['predictor_class'] or 'class not recorded'}) on {s['eventset']}: "
               f"{s['n_predicted']} events predicted, {s['n_events']} scored ({'/'.join(s['scored_modes'])})")
     if s["n_events"]:
+        # one row per metric, one column per subset: as narrow as the subsets are few (fits 100 columns)
         tab = Table(title="predicted vs executed profiles, mean over the scored events")
-        tab.add_column("events")
-        tab.add_column("n", justify="right")
+        subsets = {k: v for k, v in s["subsets"].items() if v["n_events"]}
+        tab.add_column("metric", no_wrap=True)
+        for subset, v in subsets.items():
+            tab.add_column(f"{subset} (n={v['n_events']})", justify="right", no_wrap=True)
         for m in PROFILE_METRICS:
-            tab.add_column(m, justify="right")
-        for subset, v in s["subsets"].items():
-            if v["n_events"]:
-                tab.add_row(subset, str(v["n_events"]), *("" if v.get(m) is None else f"{v[m]:.4g}" for m in PROFILE_METRICS))
+            tab.add_row(m, *("" if v.get(m) is None else f"{v[m]:.4g}" for v in subsets.values()))
         con.print(tab)
     else:
         con.print(s["note"])

@@ -56,7 +56,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 __all__ = ["PredictConfig", "PredictError", "ModelInput", "PredictionOutcome", "predict_config", "load_model", "check_compatible",
-           "score_events", "predictions_table", "run_prediction"]
+           "score_events", "predictions_table", "run_prediction", "drive_name"]
 
 _log = logging.getLogger("copacc.predict")
 _URI_SCHEMES = ("models:/", "runs:/")
@@ -451,6 +451,24 @@ def run_prediction(cfg: DictConfig, run_dir: Path | None = None) -> PredictionOu
     return PredictionOutcome(out, A_hat, scored, metrics, summary, run_id, seconds, timings)
 
 
+def drive_name(es_dir: Path, ds: Any = None, seed: Any = None) -> str:
+    """What a prediction run calls its drive: the twin's data set and seed, or the logs' EventSet folder.
+
+    Two twin seeds share the EventSet folder's name (``eventset-<build key>``, inside each data set's
+    own folder), so the twin's drive is named by its data set folder and seed.
+
+    Examples
+    --------
+    >>> drive_name(Path("cache/twin-5fd0a532/eventset-bbf37d09"), ds=object(), seed=1)
+    'twin seed 1 (twin-5fd0a532)'
+    >>> drive_name(Path("/data/car/eventset-logs-1a2b"))
+    'eventset-logs-1a2b'
+    """
+    if ds is not None:
+        return f"twin seed {seed} ({Path(es_dir).parent.name})"
+    return Path(es_dir).name
+
+
 def _track(cfg: DictConfig, pcfg: PredictConfig, spec: ModelInput, es: Any, ds: Any, es_dir: Path,
            metrics: dict[str, float], summary: dict[str, Any], out: Path, fig: Path | None, run_dir: Path | None,
            modes: Sequence[str]) -> str:
@@ -459,9 +477,12 @@ def _track(cfg: DictConfig, pcfg: PredictConfig, spec: ModelInput, es: Any, ds: 
     tags = {**tracking.standard_tags(es.fingerprint, family), "task": "predict", "source_model_uri": spec.uri,
             "source_run_id": spec.source_run_id, "eventset": str(es_dir),
             "in_sample": None if summary["in_sample"] is None else str(summary["in_sample"]).lower()}
-    with tracking.start_run(pcfg.experiment, run_name=f"predict · {es_dir.name} · {family}", tags=tags) as active:
+    drive = drive_name(es_dir, ds, OmegaConf.select(cfg, "seed"))
+    tags["drive"] = drive
+    with tracking.start_run(pcfg.experiment, run_name=f"predict · {drive} · {family}", tags=tags) as active:
         tracking.log_params({"predict": dataclasses.asdict(pcfg), "protocol": {"train_modes": list(modes)},
                              "seed": OmegaConf.select(cfg, "seed"), "data": _data_identity(cfg, ds, es, es_dir)})
+        tracking.log_dataset(es.table(), name=drive, digest=es.fingerprint, source=str(es_dir), context="prediction")
         tracking.log_metrics(metrics)
         tracking.log_file(out / "predictions.parquet", "tables")
         if fig is not None:

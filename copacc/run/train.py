@@ -253,8 +253,9 @@ def fit_and_log(cfg: DictConfig, run_dir: Path, parent_run_id: str | None = None
         hydra_dir = run_dir / ".hydra"
         if hydra_dir.is_dir():
             tracking.log_dir(hydra_dir, ".hydra")
+        # the protocol trains and tests on this one EventSet (its splits are in the run's tables)
         tracking.log_dataset(es.table(), name=es_dir.parent.name if ds is not None else es_dir.name,
-                             digest=es.fingerprint, source=str(es_dir), context="evaluation")
+                             digest=es.fingerprint, source=str(es_dir), context="training and evaluation")
         from hydra.utils import instantiate
         model, pcfg = instantiate(cfg.model), instantiate(cfg.protocol)
         t = time.perf_counter()

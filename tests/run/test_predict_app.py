@@ -353,8 +353,17 @@ def test_a_model_trained_on_one_twin_seed_predicts_another(twin_store, tmp_path:
         assert out.metrics[f"predict/all/{m}"] == pytest.approx(np.nanmean(per[m]), rel=1e-12), m
     assert out.summary["n_events"] == drv.sum() > 0 and out.summary["in_sample"] is False
     assert df["outside_training_range"].tolist() == _outside_of_training(trained.run_id, es)   # its EventSet was read
-    # the registered version under an alias (the issue's models:/…@champion) loads the same model
+    # the prediction run names its drive (the twin's seed and data set: two seeds' EventSet folders share a name)
+    # and logs it as its dataset input
+    from mlflow.tracking import MlflowClient
+
     from copacc import tracking
+    run = tracking.find_run(out.run_id)
+    assert run.data.tags["drive"] == f"twin seed 1 ({ds.root.name})" and f"· twin seed 1 ({ds.root.name}) ·" in run.info.run_name
+    inputs = MlflowClient(tracking.tracking_uri()).get_run(out.run_id).inputs.dataset_inputs
+    assert [(d.dataset.name, d.dataset.digest) for d in inputs] == [(run.data.tags["drive"], es.fingerprint[:36])]
+    assert [t.value for d in inputs for t in d.tags if t.key == "mlflow.data.context"] == ["prediction"]
+    # the registered version under an alias (the issue's models:/…@champion) loads the same model
     name, version = tracking.find_run(trained.run_id).data.tags["registered_model"].split("/")
     tracking.set_alias(name, "champion", version)
     again = run_prediction(_cfg(tmp, *TWIN, "seed=1", f"predict.model=models:/{name}@champion", "predict.track=false",
