@@ -83,18 +83,30 @@ def test_the_readme_results_table_is_the_one_of_the_results_page() -> None:
     assert head and all(page.get(k) == v for k, v in head.items() if not k[1].startswith("Δ"))
 
 
-def test_the_readme_crossover_block_is_the_crossover_page_s() -> None:
-    """The README's crossover verdicts are lines of docs/crossover.md and its figure exists; the page's
-    tables agree with the CSV tables written beside it (all three from one run of the command)."""
+def test_the_findings_crossover_block_is_the_crossover_page_s() -> None:
+    """The crossover verdicts of docs/findings.md are lines of docs/crossover.md and its figure exists; the
+    page's tables agree with the CSV tables written beside it (all three from one run of the command)."""
     import pandas as pd
     start, end = "<!-- crossover:headline -->", "<!-- /crossover:headline -->"
-    readme = PAGES["README.md"]
-    block = readme[readme.index(start) + len(start): readme.index(end)]
+    findings = PAGES["docs/findings.md"]
+    block = findings[findings.index(start) + len(start): findings.index(end)]
     page = (ROOT / "docs" / "crossover.md").read_text()
     verdicts = [line for line in block.splitlines() if line.startswith("- latent sd")]
     assert verdicts and all(v in page.splitlines() for v in verdicts)
-    assert (ROOT / "docs" / "crossover" / "crossover.png").is_file() and "docs/crossover/crossover.png" in block
+    assert (ROOT / "docs" / "crossover" / "crossover.png").is_file() and "](crossover/crossover.png)" in block
     est = pd.read_csv(ROOT / "docs" / "crossover" / "estimates.csv")
     for _, r in est.iterrows():
         assert (f"| {r['level']:g} | {r['config']} | {r['n_events']} ({r['n_datasets']}) | {r['mse']:.3f} "
                 f"[{r['mse low']:.3f}, {r['mse high']:.3f}] |") in page
+
+
+def test_the_readme_fits_on_a_page_and_links_the_findings() -> None:
+    """What it is, the two commands, the headline table, links for the rest: at most 15 kB. The other
+    verdicts live in docs/findings.md, each block there written by its command."""
+    readme = PAGES["README.md"]
+    assert len(readme.encode()) <= 15_000, len(readme.encode())
+    assert "<!-- results:headline -->" in readme and "(docs/findings.md)" in readme
+    findings = PAGES["docs/findings.md"]
+    for name in ("crossover", "calibration", "personalise", "fleet"):
+        assert f"<!-- {name}:headline -->" in findings and f"<!-- {name}:headline -->" not in readme
+    assert "](docs/" not in findings                        # its links are relative to docs/

@@ -23,7 +23,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--run-id", default=None, help="the fleet run (default: the newest FINISHED one)")
     ap.add_argument("--experiment", default="fleet")
     ap.add_argument("--docs", type=Path, default=Path("docs"))
-    ap.add_argument("--readme", type=Path, default=Path("README.md"))
+    ap.add_argument("--readme", type=Path, default=Path("docs/findings.md"),
+                    help="the file with the page's headline block (default: docs/findings.md)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from copacc.report.fleet import write_fleet_page

@@ -24,7 +24,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--seeds", default="0,1,2", help="twin seeds, comma-separated (default: 0,1,2)")
     ap.add_argument("--no-run", action="store_true", help="do not run; use the newest runs of each seed in the store")
     ap.add_argument("--docs", type=Path, default=Path("docs"))
-    ap.add_argument("--readme", type=Path, default=Path("README.md"))
+    ap.add_argument("--readme", type=Path, default=Path("docs/findings.md"),
+                    help="the file with the page's headline block (default: docs/findings.md)")
     ap.add_argument("overrides", nargs="*", help="Hydra overrides for every run (e.g. model=gpr)")
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")

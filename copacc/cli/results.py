@@ -21,7 +21,7 @@ __all__ = ["main"]
 
 def main(argv: list[str] | None = None) -> Path:
     """Command line (see module docstring); returns the results page."""
-    ap = sweep_page_parser("Run the default leaderboard and write docs/results.md.")
+    ap = sweep_page_parser("Run the default leaderboard and write docs/results.md.", headline=Path("README.md"))
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from copacc.report.results import write_results

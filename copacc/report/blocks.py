@@ -24,7 +24,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-__all__ = ["blocks", "fill", "write_block", "headline_markers", "replace_block", "write_headline", "markdown_table"]
+__all__ = ["blocks", "fill", "write_block", "headline_markers", "replace_block", "write_headline", "relink",
+           "markdown_table", "FINDINGS"]
 
 _BLOCK = re.compile(r"<!-- gen:([a-z0-9_-]+) -->\n(.*?)\n?<!-- /gen:\1 -->", re.S)
 
@@ -34,13 +35,40 @@ def headline_markers(name: str) -> tuple[str, str]:
     return f"<!-- {name}:headline -->", f"<!-- /{name}:headline -->"
 
 
+#: where the pages' headline blocks go: the results table in the README, the other verdicts in docs/findings.md
+FINDINGS = Path("docs") / "findings.md"
+
+
+def relink(block: str, target: Path) -> str:
+    """A block written with links from the repository's top (``docs/x.md``, ``conf/…``) for a page in ``docs/``:
+    its links made relative to that folder (unchanged for a file at the top, such as the README).
+
+    Examples
+    --------
+    >>> relink("[a](docs/a.md) ![f](docs/f/x.png) [c](conf/x.yaml) [w](https://x.org)", Path("docs/findings.md"))
+    '[a](a.md) ![f](f/x.png) [c](../conf/x.yaml) [w](https://x.org)'
+    >>> relink("[a](docs/a.md)", Path("README.md"))
+    '[a](docs/a.md)'
+    """
+    if Path(target).parent.name != "docs":
+        return block
+
+    def sub(m: re.Match) -> str:
+        pre, path = m.group(1), m.group(2)
+        if path.startswith(("http://", "https://", "#", "../", "mailto:")):
+            return m.group(0)
+        return pre + (path[len("docs/"):] if path.startswith("docs/") else "../" + path)
+    return re.sub(r'(\]\(|src=")([^)"\s]+)', sub, block)
+
+
 def write_headline(readme: Path | None, name: str, block: str) -> bool:
-    """Replace page ``name``'s headline block of ``readme`` by ``block``; False (nothing written) when
-    there is no such file: a page can be written without the README."""
+    """Replace page ``name``'s headline block of ``readme`` (the README, or :data:`FINDINGS`) by ``block``,
+    its links made relative to that file (:func:`relink`); False (nothing written) when there is no such
+    file: a page can be written without it."""
     if readme is None or not Path(readme).is_file():
         return False
     start, end = headline_markers(name)
-    Path(readme).write_text(replace_block(Path(readme).read_text(), block, start, end))
+    Path(readme).write_text(replace_block(Path(readme).read_text(), relink(block, Path(readme)), start, end))
     return True
 
 

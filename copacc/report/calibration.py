@@ -299,7 +299,7 @@ def _page_lines(experiment: str, sel: Selection, board: Board, rel_lines: list[s
     ]
 
 
-def write_calibration(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
+def write_calibration(docs: Path = Path("docs"), readme: Path | None = Path("docs/findings.md"),
                       experiment: str = EXPERIMENT, command_s: float | None = None) -> Path:
     """Write ``docs/calibration.md``, ``docs/calibration/`` (figure, tables) and the README block from
     the newest sweep of ``experiment``; ``command_s`` is the wall time of the sweep command, if run."""

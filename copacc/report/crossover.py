@@ -123,7 +123,7 @@ def verdicts(cmp: pd.DataFrame, metrics: Sequence[str] = METRICS) -> list[str]:
     return out
 
 
-def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
+def write_crossover(docs: Path = Path("docs"), readme: Path | None = Path("docs/findings.md"),
                     experiment: str = EXPERIMENT, hybrids: Sequence[str] = HYBRIDS,
                     regressors: Sequence[str] = REGRESSORS, parents: Sequence[str] = ("latest",)) -> Path:
     """Write ``docs/crossover.md``, ``docs/crossover/`` and the README block from the newest sweep."""

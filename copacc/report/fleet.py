@@ -265,18 +265,18 @@ Reproduce: `{command}` (the 100-driver twin is simulated into the cache the firs
 
 def _write_readme_block(readme: Path | None, headline: str, curve_md: list[str], page: Path) -> None:
     """Replace the README's fleet block by the headline and the learning curve (a warning if it has none)."""
-    from copacc.report.blocks import replace_block
+    from copacc.report.blocks import relink, replace_block
     if readme is None or not Path(readme).is_file():
         return
     text = Path(readme).read_text()
     if _START in text:
-        block = f"{headline}\n\n" + "\n".join(curve_md) + "\n"
+        block = relink(f"{headline}\n\n" + "\n".join(curve_md) + "\n", Path(readme))
         Path(readme).write_text(replace_block(text, "\n" + block, _START, _END))
     else:
         _log.warning("%s has no %s block: only %s written", readme, _START, page)
 
 
-def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
+def write_fleet_page(docs: Path = Path("docs"), readme: Path | None = Path("docs/findings.md"),
                      experiment: str = "fleet", run_id: str | None = None) -> Path:
     """Write ``docs/fleet.md``, ``docs/fleet/`` (figure, tables) and the README block from a fleet run."""
     from copacc.evaluate.metrics import PROFILE_METRICS

@@ -160,7 +160,7 @@ def _timing_lines(results: list[dict[str, Any]]) -> list[str]:
                                             f"{r['closed_loop'].seconds:.0f}" for r in results), ""]
 
 
-def write_report(results: list[dict[str, Any]], docs: Path = Path("docs"), readme: Path | None = Path("README.md"),
+def write_report(results: list[dict[str, Any]], docs: Path = Path("docs"), readme: Path | None = Path("docs/findings.md"),
                  command: str = "make personalise") -> Path:
     """Write the page, its figures and the README block (module docstring)."""
     V = [r["validate"].metrics for r in results]

@@ -45,15 +45,13 @@ def test_reliability_verdict_and_figure_from_a_board(tmp_path) -> None:
     assert plot_reliability(rel, b.table, tmp_path / "rel.png").is_file()
 
 
-def test_the_readme_block_is_the_calibration_page_s() -> None:
-    readme = (ROOT / "README.md").read_text()
-    if _START not in readme:
-        pytest.skip("the README has no calibration block")
-    block = readme[readme.index(_START) + len(_START): readme.index(_END)]
+def test_the_findings_block_is_the_calibration_page_s() -> None:
+    findings = (ROOT / "docs" / "findings.md").read_text()
+    block = findings[findings.index(_START) + len(_START): findings.index(_END)]
     page = (ROOT / "docs" / "calibration.md").read_text().splitlines()
     verdicts = [line for line in block.splitlines() if line.startswith("**Best calibrated")]
     assert verdicts and all(v in page for v in verdicts)
-    assert "docs/calibration/reliability.png" in block and (ROOT / "docs" / "calibration" / "reliability.png").is_file()
+    assert "](calibration/reliability.png)" in block and (ROOT / "docs" / "calibration" / "reliability.png").is_file()
     board = pd.read_csv(ROOT / "docs" / "calibration" / "board.csv")
-    for _, r in board.iterrows():                    # the README's CRPS cells are the page's table's
+    for _, r in board.iterrows():                    # the block's CRPS cells are the page's table's
         assert f"| {r['label']} | {r['test/all/crps']:.4f} [{r['test/all/crps low']:.4f}, " in block
