@@ -114,13 +114,14 @@ class MlflowSweepCallback(Callback):
 
     def _catch_signals(self) -> None:
         """SIGTERM / SIGINT: remember the signal (the parent ends KILLED), then stop the sweep as Python would."""
-        from copacc.tracking import RunTerminated
 
         def handler(signum: int, frame: Any) -> None:
             self._signal = signal.Signals(signum).name
             if signum == signal.SIGINT:
                 raise KeyboardInterrupt
-            raise RunTerminated(signum)
+            # stop the sweep as the shell expects (status 128 + signal) without a traceback: the summary,
+            # at exit, says the sweep was interrupted (a job running in this process has its own handler)
+            raise SystemExit(128 + signum)
         try:       # a signal the process was started with ignored (SIGINT of a background job) stays ignored
             self._old_handlers = {s: signal.signal(s, handler) for s in (signal.SIGTERM, signal.SIGINT)
                                   if signal.getsignal(s) is not signal.SIG_IGN}

@@ -140,8 +140,10 @@ def main(cfg: DictConfig) -> float:
                               seed=seed)
         sweep.write_job_record(hc.sweep.dir, rec)
         _log.error("%s", sweep.job_line(rec, parent.n_jobs if parent else None, HEADLINE))
+        if isinstance(err, RunTerminated):     # a signal stops the sweep: its summary (at exit) says so, no traceback
+            raise SystemExit(128 + int(getattr(signal, err.signal))) from None
         if killed or not isinstance(err, Exception):
-            raise              # a signal stops the sweep
+            raise
         # a failed job is recorded (its child run FAILED, its line, the sweep's summary and exit status 1):
         # raising it too would only repeat it as a traceback after the summary
         return float("nan")

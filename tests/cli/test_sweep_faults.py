@@ -197,6 +197,7 @@ def test_sigterm_to_a_sweep_ends_it_and_its_running_job_killed(tmp_path, monkeyp
     parent = next(r for r in _runs(client, "term") if r.data.tags.get("sweep") == "multirun")
     assert parent.info.status == "KILLED" and parent.data.tags["interrupted_by"] == "SIGTERM"
     assert int(parent.data.tags["n_killed"]) == 1 and "interrupted by SIGTERM" in out + err
+    assert p.returncode == 128 + signal.SIGTERM and "Traceback" not in out + err     # the summary, then no traceback
 
 
 def test_sigterm_to_a_training_run_ends_it_killed(tmp_path, monkeypatch) -> None:
