@@ -68,8 +68,8 @@ def main(argv: list[str] | None = None) -> pd.DataFrame:
     tag = sel.parent_run_id[:8] if sel.parent_run_id else "all"
     out = args.out or Path("outputs") / "leaderboard" / f"{args.experiment}-{tag}"
     write_board(board, sel, out, title=f"leaderboard: {args.experiment} ({tag})")
-    from copacc.evaluate.leaderboard import to_markdown
-    print(to_markdown(board))
+    from copacc.evaluate.leaderboard import to_console
+    print(to_console(board))         # 100 columns; every metric and paired test: the written files
     for n in board.notes:
         print(f"note: {n}")
     for r in sel.not_finished.itertuples():

@@ -70,7 +70,7 @@ def _report(metrics: dict[str, float], protocol: str, run_id: str, experiment: s
     tab.add_column("paper", justify="right")
     for label, key, fmt in rows:
         v, p = m.get(key), PAPER.get(key)
-        if v is None and p is None:
+        if v is None:            # a metric this model does not have (a ridge has no clusters): no empty row
             continue
         tab.add_row(label, "" if v is None else fmt.format(v), "" if p is None else fmt.format(p))
     con = Console()

@@ -61,7 +61,7 @@ from copacc.evaluate.statistics import (
 )
 
 __all__ = ["Board", "build_board", "unit_values", "decomposes", "distinct_labels", "DEFAULT_METRICS",
-           "CALIBRATION_METRICS", "to_markdown"]
+           "CALIBRATION_METRICS", "to_markdown", "to_console"]
 
 #: the metrics of the default leaderboard (all decompose into per-event values)
 DEFAULT_METRICS = ("test/override/mse", "test/override/peak_accel_err", "test/override/dtw", "test/override/corr",
@@ -230,6 +230,8 @@ def build_board(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], met
         if len(strata) >= 2 and len(order) >= 3:
             scores = U.groupby(level="stratum").mean()[order].dropna(axis=1)
             friedman[m] = friedman_nemenyi(scores, m)
+            if friedman[m].note:          # into the board's files (and the leaderboard command's notes)
+                notes.append(f"{m}: {friedman[m].note}")
     if direction(first) == "target":      # nearest the nominal value first
         out = out.sort_values(first, key=lambda v: pd.Series(rank_keys(v, first), index=v.index),
                               na_position="last", ignore_index=True)
@@ -257,6 +259,35 @@ def _diff_cell(r: pd.Series, m: str, reference: str) -> str:
         return "–"
     p = r.get(f"{m} p_holm")
     return f"{d:+.3g} [{r[f'{m} diff low']:+.3g}, {r[f'{m} diff high']:+.3g}], p = {p:.2g}"
+
+
+def to_console(board: Board, width: int = 100) -> str:
+    """The board for a terminal, at most ``width`` columns: configuration, runs, the first metric with its
+    interval and rank, and its paired difference with the reference (every metric: the written files).
+
+    Examples
+    --------
+    >>> t = pd.DataFrame({"label": ["ridge", "a-very-long-configuration-name · decoder=mlp"], "n_runs": [2, 2],
+    ...                   "m": [0.1, 0.2], "m low": [0.08, 0.15], "m high": [0.12, 0.25], "m rank": [1.0, 2.0]})
+    >>> print(to_console(Board(t, ["m"], "ridge", {}), width=60))
+    configuration        runs m (lower is better)   Δ vs ridge
+    ridge                   2 0.1 [0.08, 0.12] (1)  reference
+    a-very-long-configu…    2 0.2 [0.15, 0.25] (2)  –
+    """
+    first = board.metrics[0]
+    rows = [(str(r["label"]), str(int(r["n_runs"])),
+             _cell(r, first) + (f" ({r[f'{first} rank']:g})" if pd.notna(r.get(f"{first} rank")) else ""),
+             _diff_cell(r, first, board.reference)) for _, r in board.table.iterrows()]
+    head = ("configuration", "runs", f"{first} ({better(first)} is better)", f"Δ vs {board.reference}")
+    w_runs = max(len(head[1]), *(len(r[1]) for r in rows)) if rows else len(head[1])
+    w_val = max(len(head[2]), *(len(r[2]) for r in rows)) if rows else len(head[2])
+    w_lab = max(12, min(max(len(head[0]), *(len(r[0]) for r in rows)) if rows else 12, width // 3))
+
+    def line(c: tuple[str, ...]) -> str:
+        lab = c[0] if len(c[0]) <= w_lab else c[0][: w_lab - 1] + "…"
+        text = f"{lab:<{w_lab}} {c[1]:>{w_runs}} {c[2]:<{w_val}}  {c[3]}"
+        return text if len(text) <= width else text[: width - 1] + "…"
+    return "\n".join(line(c) for c in [head, *rows])
 
 
 def to_markdown(board: Board, metrics: Sequence[str] | None = None) -> str:

@@ -417,7 +417,7 @@ def friedman_nemenyi(scores: pd.DataFrame, metric: str, *, alpha: float = 0.05) 
         notes.append("the critical difference needs at least 2 configurations")
     note = "; ".join(notes)
     if note:
-        _log.info("friedman_nemenyi(%s): %s", metric, note)
+        _log.debug("friedman_nemenyi(%s): %s", metric, note)     # the board's notes carry it to its files
     return FriedmanResult(avg_ranks=avg, statistic=statistic, p_value=p_value, cd=float(cd), n_datasets=int(n),
                           n_configs=int(k), note=note, alpha=float(alpha))
 
@@ -491,5 +491,5 @@ def plot_critical_difference(result: FriedmanResult, path: Path, title: str = ""
     with matplotlib.rc_context({"svg.hashsalt": "copacc"}):      # same diagram, same bytes
         for p in written:
             fig.savefig(p, dpi=150, bbox_inches="tight", metadata={"Date": None} if p.suffix == ".svg" else None)
-    _log.info("critical-difference diagram: %s", ", ".join(str(p) for p in written))
+    _log.debug("critical-difference diagram: %s", ", ".join(str(p) for p in written))
     return written
