@@ -202,7 +202,8 @@ def _log_result(res: Any, es: Any, cfg: DictConfig, pcfg: Any, run_id: str, labe
     if res.shap_importance is not None:
         tracking.log_table(res.shap_importance, "shap_importance")
     same, model_uri = _log_model_checked(res)
-    tracking.log_metrics({"check/model_reload_identical": same})
+    # a check, not a measurement: a tag (a metric would be the first chart of every run in the UI)
+    tracking.set_tags({"check.model_reload_identical": "true" if same else "false"})
     if bool(cfg.get("register", False)):
         name, version = register_run_model(model_uri, run_id, label, es.fingerprint, str(pcfg.name), res.metrics)
         tracking.set_tags({"registered_model": f"{name}/{version}"})

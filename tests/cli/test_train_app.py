@@ -60,8 +60,7 @@ def test_mlflow_run_holds_everything(train_run, monkeypatch) -> None:
     assert tags["config_label"] == label and len(tags["config_id"]) == 16 and len(tags["run_key"]) == 16
     assert "hybrid/train/silhouette_k2" in m
     for key in ("test/override/mse", "hybrid/test/override/centroid_mse", "hybrid/test/all/accuracy",
-                "hybrid/cv/f1_macro", "test/override/dtw", "test/override/corr", "hybrid/train/k",
-                "check/model_reload_identical"):
+                "hybrid/cv/f1_macro", "test/override/dtw", "test/override/corr", "hybrid/train/k"):
         assert key in m, key
     # model-specific metrics are under hybrid/, never among the comparable test/ keys
     assert not any(k.startswith("test/") and ("centroid_" in k or "oracle_" in k or "accuracy" in k) for k in m)
@@ -71,7 +70,7 @@ def test_mlflow_run_holds_everything(train_run, monkeypatch) -> None:
     # the EventSet is the run's dataset input, named by its fingerprint
     inputs = client.get_run(run.info.run_id).inputs.dataset_inputs
     assert len(inputs) == 1 and tags["dataset_fingerprint"].startswith(inputs[0].dataset.digest)
-    assert m["check/model_reload_identical"] == 1.0
+    assert tags["check.model_reload_identical"] == "true" and not any(k.startswith("check/") for k in m)
     arts = {a.path for a in client.list_artifacts(run.info.run_id, "figures")}
     for f in ("cluster_profiles", "silhouette_vs_k", "shap_importance", "confusion_cv", "reconstruction_overrides"):
         assert {f"figures/{f}.png", f"figures/{f}.svg"} <= arts, arts

@@ -334,9 +334,9 @@ def test_train_app_logs_run_and_model_to_the_server(server, server_client, twin_
     rid, m = run.info.run_id, run.data.metrics
     assert run.info.status == "FINISHED" and rid in text
     assert run.data.tags["family"] == "MeanProfile" and run.data.params["seed"] == "0"
-    for key in ("test/all/mse", "test/override/mse", "test/all/n_events", "check/model_reload_identical"):
+    for key in ("test/all/mse", "test/override/mse", "test/all/n_events"):
         assert key in m, key
-    assert m["check/model_reload_identical"] == 1.0 and m["test/all/n_events"] > 0
+    assert run.data.tags["check.model_reload_identical"] == "true" and m["test/all/n_events"] > 0
     assert {"tables/predictions.csv", "tables/folds.csv"} <= {a.path for a in client.list_artifacts(rid, "tables")}
     # the logged model: on the server, linked to the run, ready; it loads through the server (after the
     # tamper check against the hashes in PostgreSQL) and reproduces the logged test MSE
