@@ -124,7 +124,7 @@ def main(cfg: DictConfig) -> float:
     from copacc.run import sweep
     parent = sweep.parent_of_job(hc.sweep.dir, str(cfg.get("sweep_id") or ""))
     if parent is not None and parent.experiment != cfg.experiment_name:
-        _log.info("sweep: logging to the sweep's MLflow experiment %r (this job's config names %r)",
+        _log.debug("sweep: logging to the sweep's MLflow experiment %r (this job's config names %r)",
                   parent.experiment, cfg.experiment_name)
         cfg.experiment_name = parent.experiment
     t0 = time.perf_counter()

@@ -39,7 +39,7 @@ from pathlib import Path
 from typing import Any
 
 __all__ = ["SweepParent", "JobRecord", "SweepEnd", "SweepFolderError", "write_parent", "read_parent", "claim_sweep_dir",
-           "parent_of_job", "write_job_record", "read_job_records", "count_jobs", "sweep_title", "job_line", "finish_sweep",
+           "parent_of_job", "write_job_record", "read_job_records", "count_jobs", "sweep_title", "job_line", "one_line", "finish_sweep",
            "PARENT_FILE", "OK_STATUSES"]
 
 _log = logging.getLogger("copacc.sweep")
@@ -217,8 +217,22 @@ def count_jobs(overrides: list[str]) -> int | None:
 def job_line(rec: JobRecord, n_jobs: int | None, metric: str) -> str:
     """One console line per job: ``[k/N] STATUS label · seed s — metric = value (time)``."""
     where, _, name = rec.name(n_jobs).partition(" ")
-    what = f"{metric} = {rec.metric:.4g}" if rec.metric is not None else (rec.error or "no metric")
+    what = f"{metric} = {rec.metric:.4g}" if rec.metric is not None else (one_line(rec.error) or "no metric")
     return f"{where} {rec.status} {name} — {what} ({rec.seconds:.0f} s)"
+
+
+def one_line(error: str, limit: int = 400) -> str:
+    """An error message on one console line (its lines joined by " · ", cut at ``limit`` characters);
+    the whole message stays in the job record, the child run's ``error`` tag and ``error.txt``.
+
+    Examples
+    --------
+    >>> one_line(chr(10).join(["InstantiationException: Error in call to target 'x':", "ValueError('n = 0')",
+    ...                        "full_key: protocol"]))
+    "InstantiationException: Error in call to target 'x': · ValueError('n = 0') · full_key: protocol"
+    """
+    text = " · ".join(line.strip() for line in str(error).splitlines() if line.strip())
+    return text if len(text) <= limit else text[: limit - 1] + "…"
 
 
 def _record(row: Any) -> JobRecord:
@@ -311,7 +325,7 @@ def finish_sweep(parent: SweepParent, sweep_dir: str | Path, seconds: float,
         lines.append("sweep: no leaderboard — no job finished")
     for _, r in not_ok.iterrows():
         where, _, name = _record(r).name(expected).partition(" ")
-        lines.append(f"sweep: {where} {r['status']} {name} — {r['error'] or 'no error recorded'}")
+        lines.append(f"sweep: {where} {r['status']} {name} — {one_line(r['error']) or 'no error recorded'}")
     if missing:
         lines.append(f"sweep: {missing} job(s) never ran; run the same command again: finished jobs are reused, "
                      "the missing ones run")

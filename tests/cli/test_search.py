@@ -354,10 +354,12 @@ def test_search_writes_a_best_experiment_that_reproduces_the_best_trial(tmp_path
     assert {c.data.tags["optuna_state"] for c in children} == {"COMPLETE"}
     best_run = next(c for c in children if c.data.tags["optuna_trial"] == str(best.number))
     assert best_run.info.run_name == f"tiny_rf · trial {best.number}"
-    # the run's params are what the numbers depend on (model, protocol, build, seed), as composed
+    # the run's params are its configuration's name and what the numbers depend on (model, protocol, build,
+    # seed), as composed, each component by its class name
     plain = OmegaConf.to_container(cfg, resolve=True)
-    want = tracking.flatten({k: plain[k] for k in ("model", "protocol", "build", "seed")})
-    assert {k: v for k, v in best_run.data.params.items() if not k.startswith("data.")} == want
+    want = tracking.readable_params(tracking.flatten({k: plain[k] for k in ("model", "protocol", "build", "seed")}))
+    got = {k: v for k, v in best_run.data.params.items() if not k.startswith("data.")}
+    assert got.pop("config") == best_run.data.tags["config_label"] and got == want
     assert best_run.data.metrics["hybrid/test/all/accuracy"] == best.value
     assert parent.data.metrics["best/hybrid/test/all/accuracy"] == best.value
     arts = {a.path for a in client.list_artifacts(parent.info.run_id, "best")}

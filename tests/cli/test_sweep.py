@@ -162,7 +162,8 @@ def test_the_leaderboard_command_reads_the_store_and_lists_what_did_not_finish(t
                        cwd=tmp, capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-2000:]
     assert r.stdout.count("NOT FINISHED (FAILED)") == 2 and r.stdout.startswith("configuration ")
-    assert max(len(line) for line in r.stdout.splitlines() if not line.startswith(("NOT FINISHED", "written:"))) <= 100
+    table = [line for line in r.stdout.splitlines() if not line.startswith(("NOT FINISHED", "written:", "note:", "logged"))]
+    assert table and max(len(line) for line in table) <= 100          # the table fits; prose lines may wrap
     assert (tmp / "board" / "leaderboard.html").is_file() and (tmp / "board" / "figures" / "peak_distributions.svg").is_file()
     bad = subprocess.run([sys.executable, "-m", "copacc.cli.leaderboard", "--experiment", "default", "--metrics",
                           "test/override/msee"], cwd=tmp, capture_output=True, text=True, env=env, timeout=300)
