@@ -82,7 +82,7 @@ def get_eventset(cfg: DictConfig, quiet: bool = False, engine: Any = None) -> tu
         logs, ann, trips, cmap = ds.root / "logs", ds.root / "annotations.csv", ds.root / "trips.csv", None
         out = Path(cfg.eventset_out) if cfg.eventset_out else ds.root / f"eventset-{build_key(bcfg)}"
         if (out / "eventset.json").is_file() and not cfg.force:
-            _log.debug("reused cached EventSet %s", out)     # every job of a sweep: its job line says enough
+            _log.info("reused cached EventSet %s", out)
             return EventSet.load(out), ds, out
         from copacc.locks import file_lock
         with file_lock(out.parent / f".{out.name}.lock"):      # sweep workers: one builds, the others reuse

@@ -380,9 +380,9 @@ class Cnn1dDecoder(BaseResidualDecoder):
         self.best_epoch_ = res.best_epoch
         self.best_val_loss_ = res.best_val
         self.history_ = res.history
-        _log.info("Cnn1dDecoder: %d train / %d val events, L = %d, %d epoch(s), best epoch %d, "
-                  "best val loss %.4g (%s, standardised)", len(train_idx), len(val_idx), L, self.n_epochs_,
-                  self.best_epoch_, self.best_val_loss_, self.loss)
+        _log.debug("Cnn1dDecoder: %d train / %d val events, L = %d, %d epoch(s), best epoch %d, "
+                   "best val loss %.4g (%s, standardised)", len(train_idx), len(val_idx), L, self.n_epochs_,
+                   self.best_epoch_, self.best_val_loss_, self.loss)
 
     def _predict(self, X: np.ndarray, lab: np.ndarray) -> np.ndarray:
         """Residual curves (M, L) in m/s^2 for validated ``X`` (M >= 1, F) and seen labels (M,);

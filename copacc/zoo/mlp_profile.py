@@ -249,9 +249,9 @@ class MlpProfile(PredictiveDistributionMixin, BaseProfilePredictor):
         self.best_epoch_ = res.best_epoch
         self.best_val_loss_ = res.best_val
         self.history_ = res.history
-        _log.info("MlpProfile: %d train / %d val events, L = %d, %d epoch(s), best epoch %d, "
-                  "best val loss %.4g (standardised MSE)", len(train_idx), len(val_idx), L,
-                  self.n_epochs_, self.best_epoch_, self.best_val_loss_)
+        _log.debug("MlpProfile: %d train / %d val events, L = %d, %d epoch(s), best epoch %d, "
+                   "best val loss %.4g (standardised MSE)", len(train_idx), len(val_idx), L,
+                   self.n_epochs_, self.best_epoch_, self.best_val_loss_)
         return self
 
     def _predict(self, X: np.ndarray) -> np.ndarray:
