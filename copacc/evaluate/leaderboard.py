@@ -147,6 +147,30 @@ def _units_by_label(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame],
     return pd.DataFrame(cols)
 
 
+def _paired_with_reference(out: pd.DataFrame, U: pd.DataFrame, m: str, order: Sequence[str], reference: str,
+                           n_boot: int, level: float, random_state: int) -> None:
+    """Fill ``out``'s columns ``<m> diff`` (low, high), ``<m> p``, ``<m> n_paired`` and ``<m> p_holm``: each
+    configuration against the reference on the units both have (``U``: rows = units, columns = labels)."""
+    p_raw = []
+    for lab in order:
+        both = U[[reference, lab]].dropna()
+        i = out.index[out["label"] == lab][0]
+        if lab == reference or both.empty:
+            out.loc[i, [f"{m} diff", f"{m} diff low", f"{m} diff high"]] = [0.0, 0.0, 0.0] if lab == reference \
+                else [np.nan] * 3
+            continue
+        pr = paired_comparison(both[lab].to_numpy(), both[reference].to_numpy(),
+                               both.index.get_level_values("stratum"), n_boot=n_boot, level=level,
+                               random_state=random_state)
+        out.loc[i, [f"{m} diff", f"{m} diff low", f"{m} diff high", f"{m} p", f"{m} n_paired"]] = [
+            pr.mean_diff, pr.low, pr.high, pr.p_value, pr.n]
+        p_raw.append((i, pr.p_value))
+    if p_raw:
+        adj = holm([p for _, p in p_raw])
+        for (i, _), pa in zip(p_raw, adj):
+            out.loc[i, f"{m} p_holm"] = pa
+
+
 def build_board(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], metrics: Sequence[str],
                 reference: str | None = None, n_boot: int = 2000, level: float = 0.95,
                 random_state: int = 0) -> Board:
@@ -208,24 +232,7 @@ def build_board(runs: pd.DataFrame, predictions: Mapping[str, pd.DataFrame], met
         raise ValueError(f"reference {reference!r} is not among the configurations: {', '.join(order)}")
     friedman: dict[str, FriedmanResult] = {}
     for m, U in units.items():
-        p_raw = []
-        for lab in order:
-            both = U[[reference, lab]].dropna()
-            i = out.index[out["label"] == lab][0]
-            if lab == reference or both.empty:
-                out.loc[i, [f"{m} diff", f"{m} diff low", f"{m} diff high"]] = [0.0, 0.0, 0.0] if lab == reference \
-                    else [np.nan] * 3
-                continue
-            pr = paired_comparison(both[lab].to_numpy(), both[reference].to_numpy(),
-                                   both.index.get_level_values("stratum"), n_boot=n_boot, level=level,
-                                   random_state=random_state)
-            out.loc[i, [f"{m} diff", f"{m} diff low", f"{m} diff high", f"{m} p", f"{m} n_paired"]] = [
-                pr.mean_diff, pr.low, pr.high, pr.p_value, pr.n]
-            p_raw.append((i, pr.p_value))
-        if p_raw:
-            adj = holm([p for _, p in p_raw])
-            for (i, _), pa in zip(p_raw, adj):
-                out.loc[i, f"{m} p_holm"] = pa
+        _paired_with_reference(out, U, m, order, reference, n_boot, level, random_state)
         strata = U.index.get_level_values("stratum").unique()
         if len(strata) >= 2 and len(order) >= 3:
             scores = U.groupby(level="stratum").mean()[order].dropna(axis=1)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import hashlib
 import json
 import tempfile
-import warnings
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
@@ -19,6 +18,7 @@ import numpy as np
 if TYPE_CHECKING:
     from mlflow.pyfunc import PyFuncModel
 
+from copacc.tracking.runs import quiet_schema_warnings
 from copacc.tracking.store import _MODEL_REQUIREMENTS, _PREDICTOR_ARTIFACT
 
 __all__ = [
@@ -156,11 +156,7 @@ def log_predictor(predictor: Any, name: str = "model", input_example: Any = None
             cloudpickle.dump(predictor, fh)
         code = Path(tmp) / "copacc_model.py"  # "models from code": MLflow stores this script, not a pickle
         code.write_text(_MODEL_CODE)
-        with warnings.catch_warnings():
-            # MLflow's hint that integer columns of the example cannot hold missing values: the
-            # predictor reads its own columns and checks them; the hint is noise on every logged model
-            warnings.filterwarnings("ignore", message="Hint: Inferred schema contains integer column",
-                                    category=UserWarning)
+        with quiet_schema_warnings():
             info = mlflow.pyfunc.log_model(
                 name=name,
                 python_model=str(code),

@@ -461,10 +461,11 @@ def log_history(key: str, values: Sequence[float], run_id: str | None = None) ->
 
 
 @contextlib.contextmanager
-def _quiet_dataset_warnings() -> Iterator[None]:
-    """MLflow's warnings on a data set that say nothing to act on: its local-file source class registered
-    twice, and its hint that integer columns (ids, counts) cannot hold missing values (copacc's tables
-    have none); shown once per run, they were most of a sweep's console."""
+def quiet_schema_warnings() -> Iterator[None]:
+    """MLflow's warnings on a data set or a model's input example that say nothing to act on: its local-file
+    source class registered twice, and its hint that integer columns (ids, counts) cannot hold missing
+    values (copacc's tables have none; a predictor checks its own input); shown once per run, they were
+    most of a sweep's console."""
     import warnings
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="The specified dataset source can be interpreted in multiple ways")
@@ -492,7 +493,7 @@ def log_dataset(frame: Any, name: str, digest: str, source: str, context: str = 
         Column holding the target, if any.
     """
     from mlflow.data.pandas_dataset import from_pandas
-    with _quiet_dataset_warnings():
+    with quiet_schema_warnings():
         ds = from_pandas(frame, source=source, name=name, digest=digest[:36], targets=targets)
     from copacc.tracking.store import _store_lock, is_default_store
     # MLflow's SQL store checks whether the data set exists, then inserts it: two sweep jobs logging the
@@ -500,12 +501,12 @@ def log_dataset(frame: Any, name: str, digest: str, source: str, context: str = 
     # local store; a shared store's writers are on other machines, so there the loser retries (and
     # then finds the data set the winner inserted)
     if is_default_store():
-        with _store_lock(), _quiet_dataset_warnings():
+        with _store_lock(), quiet_schema_warnings():
             mlflow.log_input(ds, context=context)
         return
     for attempt in range(4):
         try:
-            with _quiet_dataset_warnings():
+            with quiet_schema_warnings():
                 mlflow.log_input(ds, context=context)
             return
         except MlflowException as err:
